@@ -1,0 +1,20 @@
+# Table of contents; paths are relative to the repository root (the book's source root).
+format: jb-book
+root: book/intro
+parts:
+  - caption: The paper, section by section
+    chapters:
+      - file: notebooks/01_endogenous_configuration
+      - file: notebooks/02_variational_system
+      - file: notebooks/03_gramian_dexterity
+      - file: notebooks/04_jacobian_pseudoinverse
+      - file: notebooks/05_extended_jacobian
+      - file: notebooks/06_adjoint_jacobian
+      - file: notebooks/07_simulations
+  - caption: Reproduction
+    chapters:
+      - file: book/reproduction
+  - caption: About
+    chapters:
+      - file: book/cite
+      - file: book/references

@@ -1,0 +1,146 @@
+"""Generate the book's "How to cite" page from CITATION.cff.
+
+Usage: python book/make_cite_page.py [CITATION.cff] [book/cite.md]
+
+Standard library + PyYAML only (PyYAML comes with jupyter-book).
+The output is a generated file (git-ignored); edit CITATION.cff instead.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import re
+import sys
+import unicodedata
+from pathlib import Path
+
+import yaml
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _person(p: dict) -> str:
+    """One BibTeX name: 'Family, Given' for persons, '{Name}' for entities."""
+    if "family-names" in p:
+        family = " ".join(x for x in (p.get("name-particle"), p["family-names"]) if x)
+        given = p.get("given-names")
+        name = f"{family}, {given}" if given else family
+        return f"{name}, {p['name-suffix']}" if p.get("name-suffix") else name
+    return "{" + p["name"] + "}"  # entity: keep as one unit, never split
+
+
+def _names(people: list[dict]) -> str:
+    return " and ".join(_person(p) for p in people)
+
+
+def _key(entry: dict, year) -> str:
+    first = entry["authors"][0]
+    stem = first.get("family-names") or first.get("name", "anon")
+    word = next((w for w in re.findall(r"[A-Za-z]+", entry["title"]) if len(w) > 3), "x")
+    ascii_stem = unicodedata.normalize("NFKD", stem).encode("ascii", "ignore").decode()
+    ascii_stem = re.sub(r"[^a-z]", "", ascii_stem.lower())
+    return f"{ascii_stem}{year}{word.lower()}"
+
+
+def _bibtex(kind: str, key: str, fields: list[tuple[str, object]]) -> str:
+    items = [(k, v) for k, v in fields if v not in (None, "")]
+    width = max(len(k) for k, _ in items)
+    body = ",\n".join(f"  {k.ljust(width)} = {{{v}}}" for k, v in items)
+    return f"@{kind}{{{key},\n{body},\n}}"
+
+
+def _year(entry: dict):
+    if entry.get("year"):
+        return entry["year"]
+    d = entry.get("date-released") or entry.get("date-published")
+    if isinstance(d, (_dt.date, _dt.datetime)):
+        return d.year
+    return str(d)[:4] if d else None
+
+
+def software_bibtex(cff: dict) -> str:
+    year = _year(cff)
+    fields = [
+        ("author", _names(cff["authors"])),
+        ("title", f"{{{cff['title']}}}"),
+        ("version", cff.get("version")),
+        ("year", year),
+        ("license", cff.get("license")),
+        ("doi", cff.get("doi")),
+        ("url", cff.get("repository-code") or cff.get("url")),
+    ]
+    key = re.sub(r"[^a-z0-9]", "", cff["title"].lower()) + str(year)
+    return _bibtex("software", key, fields)
+
+
+_CFF_TO_BIBTEX = {"conference-paper": "inproceedings", "article": "article", "book": "book"}
+_COUNTRIES = {"ES": "Spain"}  # ISO 3166 codes used in CITATION.cff; extend as needed
+
+
+def reference_bibtex(ref: dict) -> str:
+    kind = _CFF_TO_BIBTEX.get(ref.get("type"), "misc")
+    conf = ref.get("conference") or {}
+    country = conf.get("country")
+    address = ", ".join(x for x in (conf.get("city"), _COUNTRIES.get(country, country)) if x)
+    pages = (
+        f"{ref['start']}--{ref['end']}" if ref.get("start") and ref.get("end") else None
+    )
+    year = _year(ref)
+    fields = [
+        ("author", _names(ref["authors"])),
+        ("title", ref["title"]),
+        ("booktitle", ref.get("collection-title") if kind == "inproceedings" else None),
+        ("journal", ref.get("journal")),
+        ("address", address or None),
+        ("publisher", (ref.get("publisher") or {}).get("name")),
+        ("volume", ref.get("volume")),
+        ("number", ref.get("issue")),
+        ("pages", pages),
+        ("year", year),
+        ("doi", ref.get("doi")),
+    ]
+    return _bibtex(kind, _key(ref, year), fields)
+
+
+def render(cff: dict) -> str:
+    out = [
+        "<!-- Generated from CITATION.cff by book/make_cite_page.py; do not edit. -->",
+        "",
+        "# How to cite",
+        "",
+        f"If you use **{cff['title']}** (version {cff.get('version', '?')}), please cite the software:",
+        "",
+        "```bibtex",
+        software_bibtex(cff),
+        "```",
+        "",
+    ]
+    refs = cff.get("references") or []
+    if refs:
+        out += [
+            "It reproduces the following work, which should be cited as well:",
+            "",
+            "```bibtex",
+            "\n\n".join(reference_bibtex(r) for r in refs),
+            "```",
+            "",
+        ]
+    out += [
+        f"The software is released under the {cff.get('license', 'see LICENSE')} licence.",
+        "The machine-readable citation metadata are in `CITATION.cff` at the top of the repository.",
+        "",
+    ]
+    return "\n".join(out)
+
+
+def main(argv: list[str]) -> int:
+    src = Path(argv[1]) if len(argv) > 1 else ROOT / "CITATION.cff"
+    dst = Path(argv[2]) if len(argv) > 2 else ROOT / "book" / "cite.md"
+    cff = yaml.safe_load(src.read_text(encoding="utf-8"))
+    dst.write_text(render(cff), encoding="utf-8")
+    print(f"wrote {dst}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv))

@@ -1,0 +1,24 @@
+"""mobman: regular Jacobian motion planning for mobile manipulators.
+
+A reproduction of K. Tchoń and J. Jakubiak, *Regular Jacobian motion
+planning algorithms for mobile manipulators*, IFAC World Congress 2002.
+
+>>> from mobman import paper, plan
+>>> kin = paper.kinematics("P")
+>>> p0 = paper.initial_configuration()
+>>> kin.jacobian(p0).shape
+(3, 13)
+"""
+
+from . import paper
+from .algorithms import DIRECTIONS, PlanResult, plan
+from .controls import FourierBasis
+from .errors import SingularConfigurationError
+from .kinematics import EndogenousKinematics
+from .model import MobileManipulator, Platform, TaskMap
+
+__version__ = "0.1.0"
+
+__all__ = ["paper", "plan", "PlanResult", "DIRECTIONS", "FourierBasis",
+           "SingularConfigurationError", "EndogenousKinematics",
+           "MobileManipulator", "Platform", "TaskMap", "__version__"]

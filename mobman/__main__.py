@@ -1,0 +1,7 @@
+"""``python -m mobman``: see :mod:`mobman.cli`."""
+
+import sys
+
+from .cli import main
+
+sys.exit(main())

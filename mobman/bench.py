@@ -1,0 +1,105 @@
+"""Benchmark of the Jacobian and the paper's runs: ``python -m mobman bench``.
+
+Times, in one process and side by side:
+
+* ``kin.jacobian`` (compiled RK4 state-and-sensitivity kernel);
+* a forward-sensitivity Jacobian integrated by ``scipy.integrate.solve_ivp``
+  (RK45, rtol 1e-8): what one writes with scipy alone;
+* forward finite differences over ``solve_ivp`` outputs, with the steps
+  ``scipy.optimize.least_squares`` takes by default (sqrt(eps) max(1, |p_i|));
+
+each with its largest deviation from a DOP853 reference (rtol = atol =
+1e-12) of the same Jacobian, and then the nine runs of the paper.
+"""
+
+import time
+
+import numpy as np
+
+from . import paper, variational
+
+__all__ = ["jacobian_benchmark", "runs_benchmark", "report"]
+
+#: Configurations at which the Jacobians are timed and compared.
+BENCH_POINTS = 8
+REFERENCE_TOL = 1e-12
+FD_STEP = float(np.sqrt(np.finfo(float).eps))
+
+
+def _best(fn, args_list, repeat, number):
+    """Best time per call over `repeat` rounds of `number` calls."""
+    best = np.inf
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        for i in range(number):
+            fn(args_list[i % len(args_list)])
+        best = min(best, (time.perf_counter() - t0) / number)
+    return best
+
+
+def bench_configurations():
+    """The paper's initial configuration and points along the P run.
+
+    The run's configurations have controls of order one, where the
+    integration is harder than at the nearly still initial configuration.
+    """
+    kin = paper.kinematics("P")
+    run = paper.run("P", "pinv")
+    hist = run.history[kin.names].to_numpy()
+    idx = np.linspace(0, len(hist) - 1, BENCH_POINTS - 1).astype(int)
+    return kin, [paper.initial_configuration()] + [hist[i] for i in idx]
+
+
+def jacobian_benchmark(repeat=5, number=2000):
+    """Rows (name, seconds per Jacobian, max deviation from reference)."""
+    kin, points = bench_configurations()
+    refs = [variational.jacobian_ivp(kin, p, REFERENCE_TOL, REFERENCE_TOL)
+            for p in points]
+
+    def dev(fn):
+        return max(np.abs(fn(p) - r).max() for p, r in zip(points, refs))
+
+    def fd(p):
+        # least_squares' default: forward steps sqrt(eps) * max(1, |p_i|)
+        return variational.jacobian_fd(
+            lambda z: variational.output_ivp(kin, z), p, step=FD_STEP,
+            central=False, relative=True)
+
+    def ivp(p):
+        return variational.jacobian_ivp(kin, p, 1e-8, 1e-10, method="RK45")
+
+    kin.jacobian(points[0])  # compile or load the kernel
+    # consecutive calls use different points, so no cached value is reused
+    rows = [("mobman kin.jacobian (RK4 kernel, 200 steps)",
+             _best(kin.jacobian, points, repeat, number), dev(kin.jacobian)),
+            ("solve_ivp sensitivities (RK45, rtol 1e-8)",
+             _best(ivp, points, 3, 8), dev(ivp)),
+            ("finite differences over solve_ivp (rtol 1e-8)",
+             _best(fd, points, 3, 8), dev(fd))]
+    return rows
+
+
+def runs_benchmark():
+    """(seconds for the nine runs, their table)."""
+    paper.run("P", "pinv")
+    t0 = time.perf_counter()
+    table, _ = paper.run_all()
+    return time.perf_counter() - t0, table
+
+
+def report(repeat=5, number=2000):
+    """The benchmark as text."""
+    rows = jacobian_benchmark(repeat, number)
+    base = rows[0][1]
+    lines = ["Jacobian at the paper's settings (T = 1, 2 harmonics, 13 "
+             f"coordinates), {BENCH_POINTS} configurations; deviation is the "
+             "largest |J - J_ref|, J_ref by DOP853 at rtol = atol = 1e-12",
+             f"{'method':50s} {'time':>11s} {'ratio':>8s} {'deviation':>10s}"]
+    for name, t, d in rows:
+        lines.append(f"{name:50s} {t * 1e6:8.1f} µs {t / base:7.1f}x {d:10.1e}")
+    seconds, table = runs_benchmark()
+    ok = int(table.converged.sum())
+    lines += ["", f"nine paper runs (paper.run_all): {seconds:.2f} s, "
+              f"{ok} of 9 converged, {int(table.evaluations.sum())} "
+              "Jacobian evaluations"]
+    return "\n".join(lines)

@@ -1,0 +1,191 @@
+"""Figures of the paper (2-7) and drawings of the robot, with matplotlib.
+
+Every function returns a :class:`matplotlib.figure.Figure` and leaves
+showing or saving it to the caller; :func:`save` writes PNG and PDF
+atomically. The notebooks and ``python -m mobman reproduce`` call the same
+functions.
+"""
+
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.patches import Polygon
+
+from . import paper
+
+__all__ = ["draw_robot", "robot_figure", "paths_figure",
+           "convergence_figure", "paper_figures", "save", "CAPTIONS"]
+
+#: Algorithm names as printed in legends.
+LABELS = {"pinv": "Jacobian pseudoinverse (15)",
+          "extended": "extended Jacobian (24)",
+          "adjoint": "adjoint Jacobian (29)"}
+COLOURS = {"pinv": "C0", "extended": "C1", "adjoint": "C2"}
+STYLES = {"pinv": "-", "extended": "--", "adjoint": "-."}
+#: Drawn body length of a platform without a length parameter.
+DRAWN_LENGTH = 0.8
+#: Margin and smallest side of the square window of the path figures.
+PATH_MARGIN, PATH_MIN_SPAN = 1.0, 4.0
+#: Half width of the drawn car body, in units of the car length.
+BODY_HALF_WIDTH = 0.25
+
+CAPTIONS = {
+    2: "Platform and end-effector paths from P, Jacobian pseudoinverse.",
+    3: "Platform and end-effector paths from Q, extended Jacobian.",
+    4: "Platform and end-effector paths from R, adjoint Jacobian.",
+    5: "Convergence of the three algorithms from P.",
+    6: "Convergence of the three algorithms from Q.",
+    7: "Convergence of the three algorithms from R.",
+}
+
+
+def _new(ncols=1, width=5.5, height=4.5):
+    fig = Figure(figsize=(width * ncols, height), layout="constrained")
+    axes = [fig.add_subplot(1, ncols, i + 1) for i in range(ncols)]
+    return fig, axes
+
+
+def draw_robot(ax, kin, p, index=0, colour="k", alpha=1.0):
+    """Draw the robot, seen from above, at grid point `index` of [0, T].
+
+    The platform is the car's body (from the rear axle, the posture
+    point, to the front axle) with its steered front wheel, when the
+    platform has a steering angle; the arm is drawn as its projection from
+    the posture point to the end effector.
+    """
+    traj = kin.trajectory(p).iloc[index]
+    pl, arm = kin.robot.platform, kin.robot.arm
+    q = traj[list(pl.states)].to_numpy(dtype=float)
+    y = traj[list(arm.outputs)].to_numpy(dtype=float)
+    length = pl.params[0] if pl.params.size else DRAWN_LENGTH
+    head = np.array([np.cos(q[2]), np.sin(q[2])])
+    side = np.array([-head[1], head[0]])
+    base = q[:2]
+    w = BODY_HALF_WIDTH * length
+    corners = [base - w * side, base + length * head - w * side,
+               base + length * head + w * side, base + w * side]
+    ax.add_patch(Polygon(corners, closed=True, fill=False, ec=colour,
+                         alpha=alpha, lw=1.2))
+    if pl.n > 3:  # steered front wheel
+        wheel = np.array([np.cos(q[2] + q[3]), np.sin(q[2] + q[3])])
+        front = base + length * head
+        ax.plot(*np.array([front - 0.2 * wheel, front + 0.2 * wheel]).T,
+                color=colour, lw=3, alpha=alpha, solid_capstyle="butt")
+    ax.plot(*np.array([base, y[:2]]).T, color=colour, lw=2, alpha=alpha)
+    ax.plot(*y[:2], "o", color=colour, ms=5, alpha=alpha)
+
+
+def robot_figure(kin, p):
+    """The robot at configuration `p`: top view and side view at t = 0."""
+    fig, (top, side) = _new(2, width=4.5, height=4.0)
+    draw_robot(top, kin, p)
+    q0 = kin.q0
+    top.set(xlim=(q0[0] - 1.5, q0[0] + 1.5), ylim=(q0[1] - 1.5, q0[1] + 1.5),
+            aspect="equal", xlabel="$x$", ylabel="$y$", title="top view")
+    _, x = kin.split(p)
+    l2, l3 = kin.robot.arm.params
+    rho = [0.0, l2, l2 + l3 * np.cos(x[2])]
+    height = [0.0, x[1], x[1] + l3 * np.sin(x[2])]
+    side.plot([0, 0], [0, x[1]], "k-", lw=3)
+    side.plot(rho[1:], height[1:], "k-", lw=2)
+    side.plot([0, l2], [x[1], x[1]], "k-", lw=2)
+    side.plot(rho[-1], height[-1], "ko", ms=5)
+    side.axhline(0, color="0.6", lw=1)
+    side.set(aspect="equal", xlim=(-0.5, 1.5), ylim=(-0.2, 2.3),
+             xlabel="reach $l_2 + l_3\\cos x_3$", ylabel="height",
+             title="side view of the arm")
+    return fig
+
+
+def paths_figure(result, title=None):
+    """Platform and end-effector paths of the final configuration.
+
+    The robot is drawn at t = 0 (grey) and t = T (black); the cross marks
+    the projection of the desired position y_d.
+    """
+    kin = result.kin
+    fig, (ax,) = _new()
+    traj = kin.trajectory(result.p)
+    ax.plot(traj.q1, traj.q2, "-", color="C0", label="platform $(q_1, q_2)$")
+    ax.plot(traj.y1, traj.y2, "--", color="C3",
+            label="end effector $(y_1, y_2)$")
+    draw_robot(ax, kin, result.p, 0, colour="0.55")
+    draw_robot(ax, kin, result.p, -1)
+    ax.plot(*result.yd[:2], "x", color="C3", ms=10, mew=2, label="$y_d$")
+    pts = np.vstack([traj[["q1", "q2"]].to_numpy(),
+                     traj[["y1", "y2"]].to_numpy(), result.yd[:2]])
+    centre = 0.5 * (pts.min(0) + pts.max(0))
+    half = 0.5 * max(PATH_MIN_SPAN, np.ptp(pts, axis=0).max() + 2 * PATH_MARGIN)
+    ax.set(aspect="equal", xlabel="$x$", ylabel="$y$",
+           xlim=(centre[0] - half, centre[0] + half),
+           ylim=(centre[1] - half, centre[1] + half),
+           title=title or f"{LABELS[result.algorithm]}")
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=3,
+              fontsize="small", frameon=False)
+    return fig
+
+
+def convergence_figure(results, title=None):
+    """||e|| against theta on a log axis, one line per algorithm.
+
+    Parameters
+    ----------
+    results : dict
+        Algorithm name -> PlanResult, all from one start point.
+    """
+    fig, (ax,) = _new(height=3.8)
+    for name, res in results.items():
+        h = res.history
+        ax.semilogy(h.theta, h.error, STYLES.get(name, "-"),
+                    color=COLOURS.get(name),
+                    label=LABELS.get(name, name)
+                    + ("" if res.success else " (did not converge)"))
+    tol = next(iter(results.values())).tol
+    ax.axhline(tol, color="0.5", ls=":", lw=1, label="tolerance")
+    ax.set(xlabel=r"$\theta$", ylabel=r"$\|e(\theta)\|$", title=title)
+    ax.legend(loc="best", fontsize="small")
+    return fig
+
+
+def paper_figures(results):
+    """Figures 2-7 from the nine runs of :func:`mobman.paper.run_all`.
+
+    Returns a dict figure number -> Figure.
+    """
+    figs = {}
+    for number, (start, algorithm) in paper.FIGURES.items():
+        figs[number] = paths_figure(results[start, algorithm],
+                                    title=f"Fig. {number}: start {start}, "
+                                    f"{LABELS[algorithm]}")
+    for number, start in zip((5, 6, 7), paper.START_POINTS):
+        runs = {a: results[start, a] for a in paper.ALGORITHMS}
+        figs[number] = convergence_figure(
+            runs, title=f"Fig. {number}: convergence from {start}")
+    return figs
+
+
+def atomic_write(path, write):
+    """Call ``write(tmp_path)`` and move the result onto `path`."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.",
+                               suffix=path.suffix)
+    os.close(fd)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+    return path
+
+
+def save(fig, name, outdir, formats=("png", "pdf"), dpi=150):
+    """Write `fig` as ``outdir/name.<format>``; returns the paths."""
+    return [atomic_write(Path(outdir) / f"{name}.{fmt}",
+                         lambda tmp, fmt=fmt: fig.savefig(tmp, format=fmt,
+                                                          dpi=dpi))
+            for fmt in formats]

@@ -1,0 +1,85 @@
+"""Linear algebra of the analytic Jacobian: eqs. (10)-(14), (20)-(23), (28).
+
+These functions take a Jacobian *matrix* in coefficient coordinates. On the
+truncated control space the basis is orthonormal, so the inner product (2)
+is the Euclidean one, the adjoint J* of (28) is the transpose, and the
+dexterity matrix (11) restricted to that space is J J^T.
+"""
+
+import numpy as np
+
+from .errors import SingularConfigurationError
+
+__all__ = ["SINGULAR_THRESHOLD", "dexterity_matrix", "dexterity",
+           "pseudoinverse", "extended_pseudoinverse", "nullspace_projector",
+           "adjoint"]
+
+#: Dexterity (12) below which a configuration is treated as singular.
+SINGULAR_THRESHOLD = 1e-8
+
+
+def dexterity_matrix(J):
+    """Dexterity matrix J J^T, eq. (11) on the truncated space."""
+    J = np.asarray(J, dtype=float)
+    return J @ J.T
+
+
+def dexterity(J):
+    """Dexterity sqrt(det(J J^T)), eq. (12)."""
+    det = np.linalg.det(dexterity_matrix(J))
+    return float(np.sqrt(max(det, 0.0)))
+
+
+def _right_inverse(J, p, threshold, what):
+    """J^T (J J^T)^-1 through a QR factorisation of J^T, or raise.
+
+    With J^T = Q R, J J^T = R^T R, so J# = Q R^-T and the dexterity (12) is
+    |det R|; the factorisation keeps the error at cond(J), not cond(J)^2.
+    """
+    J = np.asarray(J, dtype=float)
+    Q, R = np.linalg.qr(J.T)
+    d = float(np.abs(np.prod(np.diag(R))))
+    if not d >= threshold:  # also catches NaN
+        raise SingularConfigurationError(d, threshold, p, what)
+    return np.linalg.solve(R, Q.T).T
+
+
+def pseudoinverse(J, p=None, threshold=SINGULAR_THRESHOLD):
+    """Right pseudoinverse J^T (J J^T)^-1, eq. (10).
+
+    Parameters
+    ----------
+    J : ndarray, shape (r, N)
+        Jacobian in coefficient coordinates.
+    p : ndarray, optional
+        The configuration, only for the error message.
+    threshold : float
+        Dexterity (12) below which the configuration counts as singular.
+
+    Raises
+    ------
+    SingularConfigurationError
+        If the dexterity is below `threshold`.
+    """
+    return _right_inverse(J, p, threshold, "dexterity matrix (11)")
+
+
+def extended_pseudoinverse(J_ext, r, p=None, threshold=SINGULAR_THRESHOLD):
+    """Extended Jacobian pseudoinverse J^E#, eqs. (22)-(23).
+
+    The first `r` columns of the pseudoinverse (20) of the extended
+    Jacobian (19): J^E# eta = J_ext# (eta, 0).
+    """
+    return _right_inverse(J_ext, p, threshold,
+                          "extended dexterity matrix (21)")[:, :r]
+
+
+def nullspace_projector(J, p=None, threshold=SINGULAR_THRESHOLD):
+    """Projection I - J# J onto Ker J, eq. (14)."""
+    J = np.asarray(J, dtype=float)
+    return np.eye(J.shape[1]) - pseudoinverse(J, p, threshold) @ J
+
+
+def adjoint(J):
+    """Adjoint Jacobian J*, eqs. (27)-(28): the transpose in coefficients."""
+    return np.asarray(J, dtype=float).T

@@ -1,0 +1,124 @@
+"""Source of the RK4 kernel; :mod:`mobman.kernel` binds it to a model.
+
+This file is not imported for its functions: :func:`mobman.kernel.rk4_for`
+copies its text into a small module per platform, next to an import of the
+platform's ``fields`` function, so that numba compiles one kernel per model
+and caches it on disk. (numba keys its cache on the source file, so each
+model needs a file of its own.) The name ``fields`` is that global.
+
+The kernel integrates, on a uniform grid of `steps` RK4 steps over [0, T],
+
+    q' = G(q) u(t),                      q(0) = q0,            (1)
+    Y' = A(t) Y + [B(t) phi_j(t)]_ij,    Y(0) = Y0,            (5)
+
+with u(t) = lam @ phi(t), A = d(G u)/dq and B = G (eq. 6). With Y0 = 0 and
+the forcing on, column i*nb + j of Y(T) is the derivative of q(T) with
+respect to lam[i, j]; since the sensitivities pass through the same RK4
+stages as the state, Y(T) is the exact derivative of the computed end point
+(discretisation and differentiation commute for Runge-Kutta methods). With
+Y0 = I and the forcing off, Y(t) is the RK4 fundamental matrix Phi(t, 0) of
+eq. (7).
+"""
+
+import numba
+import numpy as np
+
+# MOBMAN-KERNEL-START
+
+
+@numba.njit(cache=CACHE)
+def rk4(c, q0, lam, phi, h, Y0, forced, store):
+    """Integrate q and Y with RK4; returns (q at the grid, Y at T or grid).
+
+    c : platform parameters; q0 : (n,); lam : (m, nb) coefficients;
+    phi : (2 steps + 1, nb) basis at grid points and half steps; h : step;
+    Y0 : (n, ncol); forced : add B phi_j (ncol = m nb); store : keep Y at
+    every grid point (shape (steps + 1, n, ncol)) instead of only at T.
+    """
+    return _rk4(c, q0, lam, phi, h, Y0, forced, store, Y0.shape[1])
+
+
+@numba.njit(cache=CACHE)
+def rk4_states(c, q0, lam, phi, h):
+    """The posture at the grid points, shape (steps + 1, n)."""
+    return _rk4(c, q0, lam, phi, h, np.zeros((N_, 0)), False, False, 0)[0]
+
+
+@numba.njit(cache=CACHE)
+def rk4_sensitivities(c, q0, lam, phi, h):
+    """(q at the grid, dq(T)/dlam of shape (n, m nb))."""
+    traj, Ys = _rk4(c, q0, lam, phi, h, np.zeros((N_, M_ * NB_)), True,
+                    False, M_ * NB_)
+    return traj, Ys[0]
+
+
+@numba.njit(inline="always")
+def _rk4(c, q0, lam, phi, h, Y0, forced, store, ncol):
+    n, m, nb = N_, M_, NB_
+    steps = (phi.shape[0] - 1) // 2
+    traj = np.empty((steps + 1, n))
+    Ys = np.empty((steps + 1 if store else 1, n, ncol))
+    q = q0.copy()
+    Y = Y0.copy()
+    qs = q0.copy()
+    Yst = Y0.copy()
+    kq = np.zeros((4, n))
+    kY = np.zeros((4, n, ncol))
+    B = np.zeros((n, m))
+    A = np.zeros((n, n))
+    u = np.zeros(m)
+    traj[0] = q0
+    Ys[0] = Y0
+    for k in range(steps):
+        for s in range(4):
+            # stage s sits at t_k + w and uses the slope of stage s - 1
+            if s == 0:
+                w, row = 0.0, 2 * k
+            elif s < 3:
+                w, row = 0.5 * h, 2 * k + 1
+            else:
+                w, row = h, 2 * k + 2
+            if s > 0:
+                for a in range(n):
+                    qs[a] = q[a] + w * kq[s - 1, a]
+                    for col in range(ncol):
+                        Yst[a, col] = Y[a, col] + w * kY[s - 1, a, col]
+            for i in range(m):
+                acc = 0.0
+                for j in range(nb):
+                    acc += lam[i, j] * phi[row, j]
+                u[i] = acc
+            fields(qs, u, c, B, A)  # noqa: F821 (bound per model)
+            for a in range(n):
+                acc = 0.0
+                for i in range(m):
+                    acc += B[a, i] * u[i]
+                kq[s, a] = acc
+                for col in range(ncol):
+                    kY[s, a, col] = 0.0
+                # A and B are sparse for most platforms: skip the zeros
+                for b in range(n):
+                    aab = A[a, b]
+                    if aab != 0.0:
+                        for col in range(ncol):
+                            kY[s, a, col] += aab * Yst[b, col]
+                if forced:
+                    for i in range(m):
+                        bai = B[a, i]
+                        if bai != 0.0:
+                            for j in range(nb):
+                                kY[s, a, i * nb + j] += bai * phi[row, j]
+        h6 = h / 6.0
+        for a in range(n):
+            q[a] += h6 * (kq[0, a] + 2.0 * kq[1, a] + 2.0 * kq[2, a] + kq[3, a])
+            traj[k + 1, a] = q[a]
+            for col in range(ncol):
+                Y[a, col] += h6 * (kY[0, a, col] + 2.0 * kY[1, a, col]
+                                   + 2.0 * kY[2, a, col] + kY[3, a, col])
+        qs[:] = q
+        Yst[:, :] = Y
+        if store:
+            Ys[k + 1] = Y
+    if not store:
+        Ys[0] = Y
+    return traj, Ys

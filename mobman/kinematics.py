@@ -1,0 +1,216 @@
+"""Instantaneous kinematics of a mobile manipulator, eq. (3), and its Jacobian.
+
+An endogenous configuration (u, x), eq. (2), is represented by the vector
+
+    p = (lam_1[0..nb-1], ..., lam_m[0..nb-1], x_1, ..., x_p)
+
+of Fourier coefficients of the controls (see :class:`FourierBasis`) and
+joint positions; for the paper this is R^13. On this space the inner
+product (2) is Euclidean, so every object of the paper is a matrix.
+"""
+
+import numpy as np
+import pandas as pd
+
+from . import jacobian as jac
+from .controls import FourierBasis
+from .errors import check_positive, check_vector
+from .kernel import rk4_for
+from .model import MobileManipulator
+
+__all__ = ["EndogenousKinematics", "DEFAULT_STEPS"]
+
+#: RK4 steps on [0, T]: the Jacobian is then within 1e-8 of a tight
+#: DOP853 reference at the paper's settings (see ``python -m mobman bench``).
+DEFAULT_STEPS = 200
+
+
+class EndogenousKinematics:
+    """The map K(u, x) = k(q(T), x) of eq. (3) and its derivatives.
+
+    Parameters
+    ----------
+    robot : MobileManipulator
+        The model: platform, arm and (optionally) output extension.
+    q0 : array_like, shape (n,)
+        Initial posture of the platform.
+    T : float
+        Control horizon, > 0.
+    harmonics : int
+        Harmonics of the Fourier controls (the paper: 2).
+    steps : int
+        RK4 steps on [0, T].
+
+    Notes
+    -----
+    Every evaluation integrates the platform with the compiled RK4 kernel
+    of :mod:`mobman.kernel`; the Jacobian integrates the sensitivities with
+    it, so it is the exact derivative of :meth:`output` as computed. The
+    last sensitivity computation is kept, so asking for the output, the
+    Jacobian and the dexterity at the same `p` integrates once.
+    """
+
+    def __init__(self, robot, q0, T=1.0, harmonics=2, steps=DEFAULT_STEPS):
+        if not isinstance(robot, MobileManipulator):
+            raise ValueError("robot must be a MobileManipulator, got "
+                             f"{type(robot).__name__}")
+        self.robot = robot
+        self.q0 = check_vector(q0, "q0", robot.platform.n)
+        self.basis = FourierBasis(T, harmonics)
+        self.steps = int(check_positive(steps, "steps", integer=True))
+        self.T = self.basis.T
+        self._phi = self.basis.samples(self.steps)
+        self._kernel = rk4_for(robot.platform, self.basis.size)
+        pl = robot.platform
+        self._nu = pl.m * self.basis.size
+        self._last = (None, None)
+        #: Sensitivity integrations so far (Jacobian evaluations).
+        self.njev = 0
+
+    # --- coordinates -----------------------------------------------------
+    @property
+    def size(self):
+        """Dimension of the (truncated) endogenous configuration space."""
+        return self._nu + self.robot.arm.p
+
+    @property
+    def names(self):
+        """Names of the coordinates of p, e.g. ``u1[0]`` … ``x3``."""
+        out = []
+        for c in self.robot.platform.controls:
+            out += self.basis.names(c)
+        return out + list(self.robot.arm.joints)
+
+    def __repr__(self):
+        return (f"EndogenousKinematics({self.robot.name}, q0={self.q0.tolist()}, "
+                f"T={self.T:g}, harmonics={self.basis.harmonics}, "
+                f"steps={self.steps})")
+
+    def check(self, p, name="p"):
+        """`p` as a finite float vector of the right size, or ValueError."""
+        return check_vector(p, name, self.size)
+
+    def split(self, p):
+        """(lam, x): the (m, nb) control coefficients and the joints."""
+        p = self.check(p)
+        m, nb = self.robot.platform.m, self.basis.size
+        return p[:self._nu].reshape(m, nb), p[self._nu:]
+
+    def pack(self, lam, x):
+        """Inverse of :meth:`split`."""
+        m, nb = self.robot.platform.m, self.basis.size
+        lam = check_vector(lam, "lam", (m, nb), ndim=2)
+        x = check_vector(x, "x", self.robot.arm.p)
+        return np.concatenate([lam.ravel(), x])
+
+    # --- integration -----------------------------------------------------
+    def _states(self, p):
+        lam, x = self.split(p)
+        q = self._kernel.rk4_states(self.robot.platform.params, self.q0, lam,
+                                    self._phi, self.T / self.steps)
+        return q, x
+
+    def _sensitivity(self, p):
+        """(q(T), dq(T)/dlam, x), kept for the last `p` asked."""
+        lam, x = self.split(p)
+        key = p.tobytes() if isinstance(p, np.ndarray) else None
+        if key is None or self._last[0] != key:
+            q, S = self._kernel.rk4_sensitivities(
+                self.robot.platform.params, self.q0, lam, self._phi,
+                self.T / self.steps)
+            self._last = (key, (q[-1], S, x))
+            self.njev += 1
+        return self._last[1]
+
+    def trajectory(self, p):
+        """Platform and end-effector motion over [0, T] at configuration `p`.
+
+        Returns
+        -------
+        pandas.DataFrame
+            Columns ``t``, the posture coordinates and the outputs (the
+            end-effector path with the joints held at x), one row per RK4
+            grid point.
+        """
+        q, x = self._states(p)
+        arm = self.robot.arm
+        y = np.array([arm.value(qk, x) for qk in q])
+        t = np.linspace(0.0, self.T, self.steps + 1)
+        data = {"t": t}
+        data.update({s: q[:, i] for i, s in enumerate(self.robot.platform.states)})
+        data.update({s: y[:, i] for i, s in enumerate(arm.outputs)})
+        return pd.DataFrame(data)
+
+    def final_posture(self, p):
+        """The platform posture q(T) = phi_{q0,T}(u), eq. (3)."""
+        return self._states(p)[0][-1]
+
+    # --- the kinematics and its Jacobians -------------------------------
+    def output(self, p):
+        """End-effector position K(u, x) = k(q(T), x), eq. (3)."""
+        q, x = self._states(p)
+        return self.robot.arm.value(q[-1], x)
+
+    def extended_output(self, p):
+        """Extended kinematics (K, h(q(T), x)), eq. (18)."""
+        ext = self._extension()
+        q, x = self._states(p)
+        return np.concatenate([self.robot.arm.value(q[-1], x),
+                               ext.value(q[-1], x)])
+
+    def _extension(self):
+        if self.robot.extension is None:
+            raise ValueError("the robot has no output extension; give "
+                             "MobileManipulator(..., extension=TaskMap(...))")
+        return self.robot.extension
+
+    def jacobian(self, p):
+        """Analytic Jacobian J(u, x), eq. (8), shape (r, size).
+
+        Columns are the derivatives of :meth:`output` along the
+        coordinates of `p`: C(T) times the sensitivities of q(T) (the
+        integral term of (8)) for the control coefficients, D(T) for the
+        joints.
+        """
+        qT, S, x = self._sensitivity(p)
+        C, D = self.robot.arm.derivatives(qT, x)
+        return np.hstack([C @ S, D])
+
+    def extended_jacobian(self, p):
+        """Extended Jacobian (19): the Jacobian of :meth:`extended_output`."""
+        ext = self._extension()
+        qT, S, x = self._sensitivity(p)
+        C, D = self.robot.arm.derivatives(qT, x)
+        Cb, Db = ext.derivatives(qT, x)
+        return np.hstack([np.vstack([C, Cb]) @ S, np.vstack([D, Db])])
+
+    def mobility_matrix(self, p):
+        """Mobility matrix M on the truncated space, eq. (11): S S^T."""
+        _, S, _ = self._sensitivity(p)
+        return S @ S.T
+
+    def dexterity_matrix(self, p):
+        """Dexterity matrix (11) on the truncated space: J J^T."""
+        return jac.dexterity_matrix(self.jacobian(p))
+
+    def dexterity(self, p):
+        """Dexterity sqrt(det D), eq. (12), on the truncated space."""
+        return jac.dexterity(self.jacobian(p))
+
+    def pinv(self, p, threshold=jac.SINGULAR_THRESHOLD):
+        """Jacobian pseudoinverse J#, eq. (10), shape (size, r)."""
+        return jac.pseudoinverse(self.jacobian(p), p, threshold)
+
+    def extended_pinv(self, p, threshold=jac.SINGULAR_THRESHOLD):
+        """Extended Jacobian pseudoinverse J^E#, eq. (23), shape (size, r)."""
+        r = self.robot.arm.r
+        return jac.extended_pseudoinverse(self.extended_jacobian(p), r, p,
+                                          threshold)
+
+    def nullspace_projector(self, p, threshold=jac.SINGULAR_THRESHOLD):
+        """Projection I - J# J onto Ker J, eq. (14)."""
+        return jac.nullspace_projector(self.jacobian(p), p, threshold)
+
+    def adjoint(self, p):
+        """Adjoint Jacobian J*, eq. (28), shape (size, r)."""
+        return jac.adjoint(self.jacobian(p))

@@ -1,0 +1,125 @@
+"""The set-up of the paper's Section 4, and its nine runs.
+
+Values that the scan of the paper does not let us read are *reconstructed*
+(see ``shared/paper/reading.md`` and the book's reproduction report); each
+is marked so below.
+
+Constants
+---------
+L2, L3 : 0.6, 0.4
+    Link lengths of the RTR arm, eq. (31).
+YD : (0, 0, 1)
+    Desired end-effector position.
+GAMMA, TOL : 1, 1e-2
+    Gain of the flows and the stopping tolerance on ||e|| (TOL is
+    reconstructed: the scan shows ``10~%2``).
+START_POINTS : P(5, 0), Q(5, pi/2), R(5, pi)
+    Platform start positions in polar coordinates (radius, angle); the
+    angles of Q and R are reconstructed (the scan shows ``¥`` and ``21``).
+Q03, Q04 : 0, 0
+    Initial heading (given) and steering angle (reconstructed: unreadable,
+    0 by default; the outcome is the same for 0, pi/8 and pi/6).
+LAMBDA0 : (0.01, -0.01)
+    Constant terms of the initial controls; higher harmonics start at 0.
+X01, X02, X03 : 0, pi/2, pi/4
+    Initial joint positions; X02 and X03 are reconstructed (X03 = 0 would
+    be an arm singularity).
+FIGURES : figure number -> (start, algorithm) of the paper's Figs. 2-4.
+"""
+
+import numpy as np
+import pandas as pd
+
+from .algorithms import plan
+from .errors import check_choice
+from .kinematics import DEFAULT_STEPS, EndogenousKinematics
+from .model import car_with_rtr_arm
+
+__all__ = ["L2", "L3", "YD", "GAMMA", "TOL", "START_POINTS", "Q03", "Q04",
+           "LAMBDA0", "X01", "X02", "X03", "ALGORITHMS", "FIGURES",
+           "RECONSTRUCTED", "robot", "start_posture", "kinematics",
+           "initial_configuration", "run", "run_all"]
+
+L2, L3 = 0.6, 0.4
+YD = np.array([0.0, 0.0, 1.0])
+GAMMA = 1.0
+TOL = 1e-2
+START_POINTS = {"P": (5.0, 0.0), "Q": (5.0, np.pi / 2), "R": (5.0, np.pi)}
+Q03 = 0.0
+Q04 = 0.0
+LAMBDA0 = (0.01, -0.01)
+X01, X02, X03 = 0.0, np.pi / 2, np.pi / 4
+ALGORITHMS = ("pinv", "extended", "adjoint")
+FIGURES = {2: ("P", "pinv"), 3: ("Q", "extended"), 4: ("R", "adjoint")}
+
+#: What the scan does not show: name -> (our value, what the scan shows).
+RECONSTRUCTED = {
+    "angle of Q": ("pi/2", "¥"),
+    "angle of R": ("pi", "21"),
+    "q04": ("0", "§"),
+    "x02": ("pi/2", "2 after a line break"),
+    "x03": ("pi/4", "%"),
+    "tolerance": ("1e-2", "10~%2"),
+}
+
+
+def robot():
+    """The kinematic car with the RTR arm and the Euler-angle extension."""
+    return car_with_rtr_arm(L2, L3)
+
+
+def start_posture(start, q04=Q04):
+    """Initial platform posture q0 for start point 'P', 'Q' or 'R'."""
+    radius, angle = START_POINTS[check_choice(start, "start", START_POINTS)]
+    return np.array([radius * np.cos(angle), radius * np.sin(angle), Q03,
+                     float(q04)])
+
+
+def kinematics(start, q04=Q04, harmonics=2, steps=DEFAULT_STEPS):
+    """Kinematics (3) of the paper's robot from start point `start`, T = 1."""
+    return EndogenousKinematics(robot(), start_posture(start, q04), T=1.0,
+                                harmonics=harmonics, steps=steps)
+
+
+def initial_configuration(x02=X02, x03=X03, harmonics=2):
+    """The paper's initial endogenous configuration, a vector of size 13.
+
+    Controls u1 = 0.01, u2 = -0.01 (constant terms only), joints
+    (X01, x02, x03). With `harmonics` other than 2 the extra coefficients
+    are zero too.
+    """
+    nb = 2 * harmonics + 1
+    p = np.zeros(2 * nb + 3)
+    p[0], p[nb] = LAMBDA0
+    p[2 * nb:] = (X01, x02, x03)
+    return p
+
+
+def run(start, algorithm, q04=Q04, x02=X02, x03=X03, harmonics=2, **options):
+    """One of the paper's runs: `algorithm` from start point `start`.
+
+    Extra keyword arguments go to :func:`mobman.plan` (e.g. ``method``).
+    """
+    check_choice(algorithm, "algorithm", ALGORITHMS)
+    kin = kinematics(start, q04, harmonics)
+    options.setdefault("gamma", GAMMA)
+    options.setdefault("tol", TOL)
+    return plan(kin, initial_configuration(x02, x03, harmonics), YD,
+                algorithm=algorithm, **options)
+
+
+def summary(start, result):
+    """One row of the nine-run table for `result` from `start`."""
+    return {"start": start, "algorithm": result.algorithm,
+            "converged": bool(result.success),
+            "theta_final": result.theta, "error_final": result.error,
+            "evaluations": result.njev,
+            "min_dexterity": float(result.history.dexterity.min())}
+
+
+def run_all(**options):
+    """All nine runs. Returns (table, results keyed by (start, algorithm))."""
+    results = {(s, a): run(s, a, **options) for s in START_POINTS
+               for a in ALGORITHMS}
+    table = pd.DataFrame([summary(s, r) for (s, _), r in results.items()])
+    return table, results
