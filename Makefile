@@ -24,7 +24,7 @@ JB_BUILD := $(BIN)/jupyter-book build . --config book/_config.yml --toc book/_to
 NBVAL := $(BIN)/python -m pytest --nbval --nbval-current-env \
          --nbval-sanitize-with environment/nbval-sanitize.cfg --nbval-cell-timeout=600
 
-.PHONY: help venv .venv test book reproduce bench lock clean distclean
+.PHONY: help venv .venv test book notebooks reproduce bench lock clean distclean
 
 help: ## list the targets
 	@echo "make targets:"
@@ -58,6 +58,9 @@ book: $(STAMP) book/cite.md ## execute the notebooks and build the HTML book in 
 	mkdir -p $(FIGURE_DIR)
 	$(KERNEL_ENV) MOBMAN_FIGURE_DIR=$(FIGURE_DIR) $(JB_BUILD)
 	@echo "book: $(BOOK_OUT)/index.html"
+
+notebooks: $(STAMP) ## re-execute notebooks in place (NB=notebooks/07_simulations.ipynb for one)
+	$(KERNEL_ENV) $(BIN)/python notebooks/execute.py $(or $(NB),$(NOTEBOOKS))
 
 # --- runs ------------------------------------------------------------------
 reproduce: $(STAMP) ## regenerate the paper's figures into figures/

@@ -77,6 +77,9 @@ class PlanResult(OptimizeResult):
     history : pandas.DataFrame
         One row per accepted step (and the start): ``theta``, ``error``
         (||e||), ``dexterity`` (12), ``e1..er`` and the coordinates of p.
+    trajectory : pandas.DataFrame
+        Platform posture and end-effector position over [0, T] at the
+        final configuration (``kin.trajectory(p)``): the paths of Figs. 2-4.
     algorithm, method, gamma, tol, yd : the problem that was solved.
     kin : EndogenousKinematics
         The kinematics used, e.g. for ``kin.trajectory(res.p)``.
@@ -273,8 +276,9 @@ def plan(kin, p0, yd, algorithm="pinv", gamma=1.0, tol=1e-2,
                  if final.dexterity < NEAR_SINGULAR else "")
         note = (f"{where} at theta = {final.theta:.4g}: ||e|| = "
                 f"{final.error:.3e}, dexterity {final.dexterity:.3e}")
+    p = hist[kin.names].to_numpy()[-1]
     return PlanResult(
-        p=hist[kin.names].to_numpy()[-1], success=status == 0, status=status,
+        p=p, trajectory=kin.trajectory(p), success=status == 0, status=status,
         message=MESSAGES[status] + note, theta=float(final.theta),
         error=float(final.error), njev=kin.njev - njev0,
         nsteps=len(hist) - 1, history=hist, algorithm=algorithm,

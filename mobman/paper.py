@@ -38,7 +38,7 @@ from .model import car_with_rtr_arm
 __all__ = ["L2", "L3", "YD", "GAMMA", "TOL", "START_POINTS", "Q03", "Q04",
            "LAMBDA0", "X01", "X02", "X03", "ALGORITHMS", "FIGURES",
            "RECONSTRUCTED", "robot", "start_posture", "kinematics",
-           "initial_configuration", "run", "run_all"]
+           "initial_configuration", "run", "run_all", "summary", "robustness"]
 
 L2, L3 = 0.6, 0.4
 YD = np.array([0.0, 0.0, 1.0])
@@ -123,3 +123,23 @@ def run_all(**options):
                for a in ALGORITHMS}
     table = pd.DataFrame([summary(s, r) for (s, _), r in results.items()])
     return table, results
+
+
+def robustness(q04_values=(0.0, np.pi / 8, np.pi / 6, np.pi / 4),
+               x02_values=(X02, 2.0, 0.5), **options):
+    """The nine runs for each reconstructed (q04, x02): a long table.
+
+    Columns ``q04, x02, start, algorithm, converged, theta_final``; the
+    values the scan does not show are varied one grid at a time.
+    """
+    rows = []
+    for q04 in q04_values:
+        for x02 in x02_values:
+            for start in START_POINTS:
+                for algorithm in ALGORITHMS:
+                    res = run(start, algorithm, q04=q04, x02=x02, **options)
+                    rows.append({"q04": q04, "x02": x02, "start": start,
+                                 "algorithm": algorithm,
+                                 "converged": bool(res.success),
+                                 "theta_final": res.theta})
+    return pd.DataFrame(rows)
