@@ -1,32 +1,42 @@
 """The motion planning algorithms of Section 3 as theta-flows, eqs. (15)-(30).
 
-Each algorithm is a *direction*: a function of the configuration p and the
-task-space error e = K(p) - y_d that returns dp/dtheta / gamma. One driver,
-:func:`plan`, owns the loop: it integrates dp/dtheta = gamma * direction,
-with an adaptive Runge-Kutta method or fixed Euler steps, stops when
-||e|| < tol, and records the history.
+Each algorithm is a *gain* G(p), an (size, r) matrix: its theta-flow is
 
-==============  =======================================  ==========
-name            direction                                paper
-==============  =======================================  ==========
-``"pinv"``      -J# e  (+ a null-space term, optional)   (15), (16)
-``"extended"``  -J^E# e                                  (24)
-``"adjoint"``   -J* e                                    (29)
-==============  =======================================  ==========
+    dp/dtheta = -gamma G(p) e,    e = K(p) - y_d,                   (17)
+
+(plus, for the pseudoinverse, an optional null-space term (16)), so that
+de/dtheta = -gamma J G e. One driver, :func:`plan`, owns the loop: it
+integrates the flow with a stepper of :mod:`mobman.steppers`, stops when
+||e|| < tol, detects stalls and singular configurations, and records the
+history.
+
+==============  ==============================  =============  ==========
+name            gain G                          J G            paper
+==============  ==============================  =============  ==========
+``"pinv"``      J#                              I              (15), (16)
+``"extended"``  J^E#                            I              (24)
+``"adjoint"``   J* = J^T                        D              (29)
+``"damped"``    J^T (J J^T + lambda^2 I)^-1     D (D + l^2)^-1  (beyond)
+==============  ==============================  =============  ==========
+
+The damped least-squares gain is not in the paper: its damping lambda
+grows from 0 as the smallest singular value of J falls below a threshold,
+so it is the pseudoinverse away from singular configurations and stays
+bounded near them.
 """
 
 import numpy as np
 import pandas as pd
-from scipy.integrate import RK23, RK45, DOP853
 from scipy.optimize import OptimizeResult
 
 from . import jacobian as jac
 from .errors import (SingularConfigurationError, check_choice,
                      check_positive, check_vector)
 from .kinematics import EndogenousKinematics
+from .steppers import METHODS, make_stepper
 
-__all__ = ["plan", "PlanResult", "DIRECTIONS", "METHODS",
-           "dexterity_gradient"]
+__all__ = ["plan", "PlanResult", "GAINS", "DIRECTIONS", "METHODS",
+           "dexterity_gradient", "damped_gain"]
 
 #: Largest theta integrated before a run is declared not convergent.
 THETA_MAX = 200.0
@@ -39,10 +49,11 @@ FLOW_RTOL, FLOW_ATOL = 1e-6, 1e-9
 #: A stalled run whose dexterity (12) fell below this is reported as
 #: having met a (near-)singular configuration.
 NEAR_SINGULAR = 1e-3
-#: Bisection steps locating theta where ||e|| crosses tol inside a step.
-CROSSING_ITERATIONS = 30
 #: Step of the finite differences in the dexterity gradient.
 FD_STEP = 1e-6
+#: Damped least squares: largest damping, and the smallest singular value
+#: of J below which damping starts.
+DAMPING, DAMPING_THRESHOLD = 0.1, 0.1
 
 MESSAGES = {
     0: "converged: ||e|| < tol",
@@ -79,36 +90,41 @@ class PlanResult(OptimizeResult):
         (||e||), ``dexterity`` (12), ``e1..er`` and the coordinates of p.
     trajectory : pandas.DataFrame
         Platform posture and end-effector position over [0, T] at the
-        final configuration (``kin.trajectory(p)``): the paths of Figs. 2-4.
+        final configuration (``kin.trajectory(p)``, computed when asked
+        for): the paths of Figs. 2-4.
     algorithm, method, gamma, tol, yd : the problem that was solved.
     kin : EndogenousKinematics
-        The kinematics used, e.g. for ``kin.trajectory(res.p)``.
+        The kinematics used.
     """
 
-
-def _pinv(kin, p, e, options):
-    Jp = kin.pinv(p)
-    d = -Jp @ e
-    term = options.get("nullspace")
-    if term is not None:
-        J = kin.jacobian(p)
-        omega = term(kin, p)
-        d -= omega - Jp @ (J @ omega)   # -(I - J# J) omega, eq. (16)
-    return d
+    @property
+    def trajectory(self):
+        return self.kin.trajectory(self.p)
 
 
-def _extended(kin, p, e, options):
-    return -kin.extended_pinv(p) @ e
+def damped_gain(J, damping=DAMPING, threshold=DAMPING_THRESHOLD):
+    """Damped least-squares gain J^T (J J^T + lambda^2 I)^-1.
+
+    lambda^2 = damping^2 (1 - (sigma_min / threshold)^2) when the smallest
+    singular value sigma_min of J is below `threshold`, else 0: the
+    pseudoinverse (10) away from singular configurations.
+    """
+    J = np.asarray(J, dtype=float)
+    sigma = np.linalg.svd(J, compute_uv=False)[-1]
+    lam2 = damping ** 2 * (1.0 - (sigma / threshold) ** 2) if sigma < threshold else 0.0
+    return np.linalg.solve(J @ J.T + lam2 * np.eye(J.shape[0]), J).T
 
 
-def _adjoint(kin, p, e, options):
-    return -kin.adjoint(p) @ e
-
-
-#: Directions by name: dp/dtheta = gamma * direction(kin, p, e, options).
-DIRECTIONS = {"pinv": _pinv, "extended": _extended, "adjoint": _adjoint}
-#: Integrators of the theta-flow by name.
-METHODS = {"RK45": RK45, "RK23": RK23, "DOP853": DOP853, "euler": None}
+#: Gains by name: the flow is dp/dtheta = -gamma G(kin, p, options) e.
+GAINS = {
+    "pinv": lambda kin, p, o: kin.pinv(p),
+    "extended": lambda kin, p, o: kin.extended_pinv(p),
+    "adjoint": lambda kin, p, o: kin.adjoint(p),
+    "damped": lambda kin, p, o: damped_gain(kin.jacobian(p), o["damping"],
+                                            o["damping_threshold"]),
+}
+#: The algorithms' names (the keys of GAINS).
+DIRECTIONS = tuple(GAINS)
 
 
 def dexterity_gradient(kin, p, step=FD_STEP):
@@ -139,23 +155,10 @@ def _nullspace_option(nullspace, gain):
                      f"omega(kin, p), got {nullspace!r}")
 
 
-def _crossing(solver, kin, yd, tol):
-    """First theta of the last step with ||e|| <= tol, by bisection on the
-    step's dense output (so theta_final does not depend on the step size)."""
-    sol = solver.dense_output()
-    lo, hi = solver.t_old, solver.t
-    for _ in range(CROSSING_ITERATIONS):
-        mid = 0.5 * (lo + hi)
-        if np.linalg.norm(kin.output(sol(mid)) - yd) < tol:
-            hi = mid
-        else:
-            lo = mid
-    return hi, sol(hi)
-
-
 def plan(kin, p0, yd, algorithm="pinv", gamma=1.0, tol=1e-2,
          theta_max=THETA_MAX, method="RK45", step=0.1, nullspace=None,
-         nullspace_gain=1.0):
+         nullspace_gain=1.0, rtol=FLOW_RTOL, atol=FLOW_ATOL,
+         damping=DAMPING, damping_threshold=DAMPING_THRESHOLD):
     """Solve the motion planning problem (4) by a Jacobian theta-flow.
 
     Parameters
@@ -166,18 +169,19 @@ def plan(kin, p0, yd, algorithm="pinv", gamma=1.0, tol=1e-2,
         Initial endogenous configuration.
     yd : array_like, shape (r,)
         Desired end-effector position.
-    algorithm : {'pinv', 'extended', 'adjoint'}
+    algorithm : {'pinv', 'extended', 'adjoint', 'damped'}
         Jacobian pseudoinverse (15)/(16), extended Jacobian pseudoinverse
-        (24) or adjoint Jacobian (29).
+        (24), adjoint Jacobian (29), or damped least squares.
     gamma : float
         Gain gamma > 0 of the flow.
     tol : float
         Stop when ||K(p) - yd|| < tol.
     theta_max : float
         Give up at this theta.
-    method : {'RK45', 'RK23', 'DOP853', 'euler'}
-        Adaptive scipy integrator, or fixed Euler steps of length `step`
-        (with gamma * step = 1, 'pinv' is Newton's method).
+    method : {'RK45', 'RK23', 'DOP853', 'euler', 'exponential'}
+        Adaptive scipy integrator, fixed Euler steps of length `step`
+        (with gamma * step = 1, 'pinv' is Newton's method), or adaptive
+        exponential Euler steps (see :mod:`mobman.steppers`).
     step : float
         Euler step in theta.
     nullspace : None, 'dexterity' or callable, optional
@@ -186,6 +190,10 @@ def plan(kin, p0, yd, algorithm="pinv", gamma=1.0, tol=1e-2,
         inside Ker J; 'dexterity' increases the dexterity (12).
     nullspace_gain : float
         Weight of the dexterity term.
+    rtol, atol : float
+        Tolerances of the adaptive integrator on p (not on the task).
+    damping, damping_threshold : float
+        'damped' only: see :func:`damped_gain`.
 
     Returns
     -------
@@ -196,65 +204,76 @@ def plan(kin, p0, yd, algorithm="pinv", gamma=1.0, tol=1e-2,
                          f"{type(kin).__name__}")
     p0 = kin.check(p0, "p0")
     yd = check_vector(yd, "yd", kin.robot.arm.r)
-    direction = DIRECTIONS[check_choice(algorithm, "algorithm", DIRECTIONS)]
+    gain = GAINS[check_choice(algorithm, "algorithm", DIRECTIONS)]
     check_choice(method, "method", METHODS)
     gamma = check_positive(gamma, "gamma")
     tol = check_positive(tol, "tol")
     theta_max = check_positive(theta_max, "theta_max")
     step = check_positive(step, "step")
+    rtol, atol = check_positive(rtol, "rtol"), check_positive(atol, "atol")
     if nullspace is not None and algorithm != "pinv":
         raise ValueError("nullspace applies to algorithm='pinv' only")
-    options = {"nullspace": _nullspace_option(nullspace, nullspace_gain)}
+    if nullspace is not None and method == "exponential":
+        raise ValueError("nullspace needs method 'RK45', 'RK23', 'DOP853' "
+                         "or 'euler', not 'exponential'")
+    options = {"damping": check_positive(damping, "damping", strict=False),
+               "damping_threshold": check_positive(damping_threshold,
+                                                   "damping_threshold")}
+    term = _nullspace_option(nullspace, nullspace_gain)
 
     njev0 = kin.njev
     rows = []
     last = {}
 
     def evaluate(p):
-        """(e, d) at p, remembered for the history."""
-        e = kin.output(p) - yd
+        """e at p, remembered with p for the history."""
         J = kin.jacobian(p)
-        last.update(p=p.copy(), e=e, d=jac.dexterity(J))
+        e = kin.output(p) - yd          # from the same integration as J
+        last.update(p=p.copy(), e=e, J=J)
         return e
 
     def rhs(theta, p):
         e = evaluate(p)
-        return gamma * direction(kin, p, e, options)
+        G = gain(kin, p, options)
+        d = -gamma * (G @ e)
+        if term is not None:
+            omega = term(kin, p)
+            d -= omega - G @ (last["J"] @ omega)   # -(I - J# J) omega, (16)
+        return d
 
     def record(theta, p):
+        # the last right-hand side of an accepted RK step is at its end point
         if not ("p" in last and np.array_equal(last["p"], p)):
             evaluate(p)
-        rows.append((theta, float(np.linalg.norm(last["e"])), last["d"],
-                     *last["e"], *p))
+        rows.append((theta, float(np.linalg.norm(last["e"])),
+                     jac.dexterity(last["J"]), *last["e"], *p))
         return rows[-1][1]
 
     status, note = 1, ""
     theta, p = 0.0, p0.copy()
+
+    def error(z):
+        return np.linalg.norm(kin.output(z) - yd)
+
     try:
         err = record(theta, p)
-        solver = None
-        if method != "euler":
-            solver = METHODS[method](rhs, 0.0, p0, theta_max, rtol=FLOW_RTOL,
-                                     atol=FLOW_ATOL)
+        stepper = make_stepper(method, rhs, kin, yd,
+                               lambda k, z: gain(k, z, options), gamma, p0,
+                               theta_max, step, rtol, atol)
         window = STALL_WINDOW / gamma
+        first = 0   # first history row inside the stall window
         while err >= tol:
             if theta >= theta_max:
                 status = 1
                 break
-            if solver is None:
-                h = min(step, theta_max - theta)
-                p = p + h * rhs(theta, p)
-                theta += h
-            else:
-                msg = solver.step()
-                if solver.status == "failed":
-                    raise RuntimeError(f"theta integrator failed: {msg}")
-                theta, p = solver.t, solver.y.copy()
-                if np.linalg.norm(kin.output(p) - yd) < tol:
-                    theta, p = _crossing(solver, kin, yd, tol)
+            theta, p = stepper.step()
+            if error(p) < tol:
+                theta, p = stepper.crossing(lambda z: error(z) < tol)
             err = record(theta, p)
-            past = [r for r in rows if r[0] <= theta - window]
-            if past and err > (1.0 - STALL_DECREASE) * past[-1][1]:
+            while rows[first + 1][0] <= theta - window:
+                first += 1
+            if rows[first][0] <= theta - window and \
+                    err > (1.0 - STALL_DECREASE) * rows[first][1]:
                 status = 3
                 break
         else:
@@ -263,7 +282,6 @@ def plan(kin, p0, yd, algorithm="pinv", gamma=1.0, tol=1e-2,
         status = 2
         note = (f" at theta = {theta:.4g} (dexterity {exc.dexterity:.3e} "
                 f"< {exc.threshold:.0e})")
-        p = exc.p if exc.p.size == p.size else p
 
     hist = pd.DataFrame(rows, columns=["theta", "error", "dexterity"]
                         + [f"e{i + 1}" for i in range(kin.robot.arm.r)]
@@ -276,9 +294,8 @@ def plan(kin, p0, yd, algorithm="pinv", gamma=1.0, tol=1e-2,
                  if final.dexterity < NEAR_SINGULAR else "")
         note = (f"{where} at theta = {final.theta:.4g}: ||e|| = "
                 f"{final.error:.3e}, dexterity {final.dexterity:.3e}")
-    p = hist[kin.names].to_numpy()[-1]
     return PlanResult(
-        p=p, trajectory=kin.trajectory(p), success=status == 0, status=status,
+        p=hist[kin.names].to_numpy()[-1], success=status == 0, status=status,
         message=MESSAGES[status] + note, theta=float(final.theta),
         error=float(final.error), njev=kin.njev - njev0,
         nsteps=len(hist) - 1, history=hist, algorithm=algorithm,

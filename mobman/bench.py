@@ -9,7 +9,8 @@ Times, in one process and side by side:
   ``scipy.optimize.least_squares`` takes by default (sqrt(eps) max(1, |p_i|));
 
 each with its largest deviation from a DOP853 reference (rtol = atol =
-1e-12) of the same Jacobian, and then the nine runs of the paper.
+1e-12) of the same Jacobian; then the nine runs of the paper and a 50 x 50
+convergence atlas of the three algorithms (:mod:`mobman.atlas`).
 """
 
 import time
@@ -23,6 +24,8 @@ __all__ = ["jacobian_benchmark", "runs_benchmark", "report"]
 #: Configurations at which the Jacobians are timed and compared.
 BENCH_POINTS = 8
 REFERENCE_TOL = 1e-12
+#: Side of the atlas grid timed by the benchmark.
+ATLAS_GRID = 50
 FD_STEP = float(np.sqrt(np.finfo(float).eps))
 
 
@@ -87,7 +90,16 @@ def runs_benchmark():
     return time.perf_counter() - t0, table
 
 
-def report(repeat=5, number=2000):
+def atlas_benchmark(n=ATLAS_GRID):
+    """(seconds, table) of an n x n atlas of the three algorithms, heading 0,
+    on a process pool over the local cores, without the cache."""
+    from . import atlas
+    radii, angles = atlas.polar_grid(n, n)
+    table = atlas.sweep(radii, angles, progress=False)
+    return table.attrs["seconds"], table
+
+
+def report(repeat=5, number=2000, with_atlas=True):
     """The benchmark as text."""
     rows = jacobian_benchmark(repeat, number)
     base = rows[0][1]
@@ -102,4 +114,12 @@ def report(repeat=5, number=2000):
     lines += ["", f"nine paper runs (paper.run_all): {seconds:.2f} s, "
               f"{ok} of 9 converged, {int(table.evaluations.sum())} "
               "Jacobian evaluations"]
+    if with_atlas:
+        import os
+        seconds, table = atlas_benchmark()
+        counts = table.groupby("algorithm").converged.mean()
+        lines.append(
+            f"atlas {ATLAS_GRID} x {ATLAS_GRID} x 3 algorithms ({len(table)} runs, "
+            f"exponential stepper, {os.cpu_count()} processes): {seconds:.1f} s; "
+            "converged " + ", ".join(f"{a} {100 * c:.1f} %" for a, c in counts.items()))
     return "\n".join(lines)

@@ -29,6 +29,8 @@ def _parser():
                        help="timing rounds (default: 5)")
     bench.add_argument("--number", type=int, default=2000,
                        help="Jacobians per round (default: 2000)")
+    bench.add_argument("--no-atlas", action="store_true",
+                       help="skip the 50 x 50 atlas (about two minutes)")
     run = sub.add_parser("run", help="one paper run; prints its outcome")
     run.add_argument("start", help="start point: P, Q or R")
     run.add_argument("algorithm", help="pinv, extended or adjoint")
@@ -69,7 +71,7 @@ def main(argv=None):
             for name in ("repeat", "number"):
                 if getattr(args, name) < 1:
                     raise ValueError(f"--{name} must be >= 1")
-            print(report(args.repeat, args.number))
+            print(report(args.repeat, args.number, not args.no_atlas))
         elif args.command == "run":
             from . import paper
             res = paper.run(args.start, args.algorithm)

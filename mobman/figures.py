@@ -168,6 +168,104 @@ def paper_figures(results):
     return figs
 
 
+#: Outcome classes of an atlas map: status -> (label, colour).
+OUTCOMES = {0: ("converged", "#4c9f70"), 1: ("theta_max reached", "#f2b134"),
+            2: ("singular configuration", "#d1495b"), 3: ("stalled", "#6c4675")}
+
+
+def atlas_figure(table, value="status", heading=None, title=None):
+    """Maps of an atlas (:func:`mobman.atlas.sweep`), one per algorithm.
+
+    Each start position is drawn where it is in the plane, in polar
+    coordinates about the goal at the origin, coloured by `value`: ``"status"`` (the outcome),
+    ``"theta"`` (theta needed, converged runs only; log scale) or a
+    numeric column such as ``"dexterity_min"`` (log scale) or ``"njev"``.
+    All maps share one colour scale.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        A sweep's table.
+    value : str
+        Column to colour by.
+    heading : float, optional
+        Which initial heading to show (default: the first in the table).
+    title : str, optional
+        Figure title.
+    """
+    from matplotlib.colors import BoundaryNorm, ListedColormap, LogNorm
+
+    if value not in table.columns:
+        raise ValueError(f"value must be a column of the table, got {value!r}")
+    heading = table.heading.iloc[0] if heading is None else heading
+    part = table[np.isclose(table.heading, heading)]
+    algs = list(dict.fromkeys(part.algorithm))
+    fig = Figure(figsize=(3.6 * len(algs), 4.2), layout="constrained")
+    axes = [fig.add_subplot(1, len(algs), i + 1, projection="polar")
+            for i in range(len(algs))]
+    vals = part[value] if value != "theta" else part.theta[part.converged]
+    shared = (float(vals.min()), float(vals.max())) if len(vals) else (None, None)
+    for ax, alg in zip(axes, algs):
+        t = part[part.algorithm == alg]
+        radii, angles = np.unique(t.radius), np.unique(t.angle)
+        grid = t.pivot_table(index="radius", columns="angle", values=value,
+                             aggfunc="first").reindex(index=radii, columns=angles)
+        C = grid.to_numpy(dtype=float)
+        if value == "theta":
+            ok = t.pivot_table(index="radius", columns="angle", values="converged",
+                               aggfunc="first").reindex(index=radii, columns=angles)
+            C = np.where(ok.to_numpy(dtype=bool), C, np.nan)
+        if value == "status":
+            cmap = ListedColormap([OUTCOMES[k][1] for k in sorted(OUTCOMES)])
+            kw = dict(cmap=cmap, norm=BoundaryNorm(np.arange(-0.5, 4.5), cmap.N))
+        elif value.startswith("dexterity") or value == "theta":
+            kw = dict(cmap="viridis", norm=LogNorm(*shared))
+        else:
+            kw = dict(cmap="viridis", vmin=shared[0], vmax=shared[1])
+        # close the circle: repeat the first angle at 2 pi
+        A = np.append(angles, angles[0] + 2 * np.pi)
+        mesh = ax.pcolormesh(A, radii, np.hstack([C, C[:, :1]]),
+                             shading="nearest", **kw)
+        ax.set_title(alg)
+        ax.set_rlabel_position(100)
+        ax.tick_params(labelsize="x-small")
+    if value == "status":
+        from matplotlib.patches import Patch
+        fig.legend(handles=[Patch(color=c, label=l) for l, c in OUTCOMES.values()],
+                   loc="outside lower center", ncol=4, fontsize="small",
+                   frameon=False)
+    else:
+        fig.colorbar(mesh, ax=axes, shrink=0.8, label=value)
+    fig.suptitle(title or f"start positions, heading q03 = {heading:.3g}")
+    return fig
+
+
+def animation(result, frames=40, dpi=60):
+    """The robot moving over [0, T] along a run's final plan.
+
+    Returns a :class:`matplotlib.animation.FuncAnimation`; in a notebook,
+    ``IPython.display.HTML(animation(res).to_jshtml())`` embeds it as
+    JavaScript (no ffmpeg needed).
+    """
+    from matplotlib.animation import FuncAnimation
+
+    fig = paths_figure(result)
+    fig.set_dpi(dpi)
+    ax = fig.axes[0]
+    steps = result.kin.steps
+    index = np.linspace(0, steps, frames).round().astype(int)
+    n_static = (len(ax.lines), len(ax.patches))
+
+    def draw(k):
+        for artist in ax.lines[n_static[0]:] + ax.patches[n_static[1]:]:
+            artist.remove()
+        draw_robot(ax, result.kin, result.p, index[k], colour="C3")
+        ax.set_title(f"t = {index[k] / steps * result.kin.T:.2f}")
+        return []
+
+    return FuncAnimation(fig, draw, frames=frames, interval=80)
+
+
 def save_all(figs, outdir, formats=("png", "pdf")):
     """Write ``{number: Figure}`` as ``fig<number>.<format>``; returns names."""
     return [path.name for number, fig in figs.items()
@@ -282,7 +380,7 @@ def basis_figure(basis, samples=401):
                 f"{'sin' if j % 2 else 'cos'} {2 * ((j + 1) // 2)}" + r"$\pi t/T$")
         ax.plot(t, values[:, j], label=rf"$\varphi_{{{j}}}$: {kind}")
     ax.set(xlabel="$t$", ylabel=r"$\varphi_j(t)$", xlim=(0.0, basis.T))
-    ax.legend(loc="outside right center", fontsize="small", frameon=False)
+    fig.legend(loc="outside right center", fontsize="small", frameon=False)
     return fig
 
 
@@ -304,10 +402,11 @@ def motions_figure(cases, yd=None, min_span=PATH_MIN_SPAN):
 
     Parameters
     ----------
-    cases : sequence of (EndogenousKinematics, array_like, str)
-        The kinematics, the configuration p and the panel's title.
+    cases : sequence of (EndogenousKinematics, array_like, str[, yd])
+        The kinematics, the configuration p, the panel's title and,
+        optionally, that panel's desired position (overrides `yd`).
     yd : array_like, optional
-        A desired position, marked with a cross in every panel.
+        A desired position, marked with a cross in the panels.
     min_span : float
         Smallest side of each panel's square window.
 
@@ -316,7 +415,8 @@ def motions_figure(cases, yd=None, min_span=PATH_MIN_SPAN):
     matplotlib.figure.Figure
     """
     fig, axes = _new(len(cases), width=4.6, height=4.8)
-    for ax, (kin, p, title) in zip(axes, cases):
+    for ax, (kin, p, title, *target) in zip(axes, cases):
+        target = target[0] if target else yd
         traj = kin.trajectory(p)
         qx, qy = kin.robot.platform.states[:2]
         yx, yy = kin.robot.arm.outputs[:2]
@@ -327,18 +427,26 @@ def motions_figure(cases, yd=None, min_span=PATH_MIN_SPAN):
         draw_robot(ax, kin, p, 0, colour="0.55")
         draw_robot(ax, kin, p, -1)
         pts = [traj[[qx, qy]].to_numpy(), traj[[yx, yy]].to_numpy()]
-        if yd is not None:
-            ax.plot(*np.asarray(yd, dtype=float)[:2], "x", color="C3", ms=10,
-                    mew=2, label="$y_d$")
-            pts.append(np.asarray(yd, dtype=float)[None, :2])
+        pl = kin.robot.platform
+        length = pl.params[0] if pl.params.size else DRAWN_LENGTH
+        for row in (traj.iloc[0], traj.iloc[-1]):  # the drawn bodies' front ends
+            heading = row[pl.states[2]]
+            pts.append([[row[qx] + length * np.cos(heading),
+                         row[qy] + length * np.sin(heading)]])
+        if target is not None:
+            target = np.asarray(target, dtype=float)
+            ax.plot(*target[:2], "x", color="C3", ms=10, mew=2, label="$y_d$")
+            pts.append(target[None, :2])
         _square_window(ax, np.vstack(pts), min_span=min_span)
         ax.set(xlabel="$x$", ylabel="$y$", title=title)
-    fig.legend(*axes[0].get_legend_handles_labels(), loc="outside lower center",
+    handles = max((ax.get_legend_handles_labels() for ax in axes),
+                  key=lambda hl: len(hl[1]))
+    fig.legend(*handles, loc="outside lower center",
                ncol=3, fontsize="small", frameon=False)
     return fig
 
 
-def steps_figure(steps, errors, order=None, title=None):
+def steps_figure(steps, errors, order=None, title=None, offset=3.0):
     """Errors against the number of integration steps, on log-log axes.
 
     Parameters
@@ -348,8 +456,10 @@ def steps_figure(steps, errors, order=None, title=None):
     errors : dict
         Legend label -> errors, one per entry of `steps`.
     order : int, optional
-        Draw a reference line of slope -`order` through the first
-        error of the first series.
+        Draw a reference line of slope -`order`, starting a factor
+        `offset` above the first error of the first series.
+    offset : float
+        Where the reference line starts (1: on the first error).
     title : str, optional
         Title of the axes.
 
@@ -363,7 +473,8 @@ def steps_figure(steps, errors, order=None, title=None):
         ax.loglog(steps, values, "o-", color=f"C{i}", label=label)
     if order is not None:
         first = np.asarray(next(iter(errors.values())), dtype=float)[0]
-        ax.loglog(steps, first * (steps[0] / steps) ** order, ":", color="0.5",
+        ax.loglog(steps, offset * first * (steps[0] / steps) ** order, ":",
+                  color="0.5",
                   label=f"slope $-{order}$")
     ax.set(xlabel="RK4 steps on $[0, T]$", ylabel="max. difference", title=title)
     ax.legend(loc="best", fontsize="small")

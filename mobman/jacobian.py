@@ -26,7 +26,8 @@ def dexterity_matrix(J):
 
 def dexterity(J):
     """Dexterity sqrt(det(J J^T)), eq. (12)."""
-    det = np.linalg.det(dexterity_matrix(J))
+    J = np.asarray(J, dtype=float)
+    det = np.linalg.det(J @ J.T)
     return float(np.sqrt(max(det, 0.0)))
 
 

@@ -110,17 +110,38 @@ class EndogenousKinematics:
                                     self._phi, self.T / self.steps)
         return q, x
 
-    def _sensitivity(self, p):
-        """(q(T), dq(T)/dlam, x), kept for the last `p` asked."""
-        lam, x = self.split(p)
-        key = p.tobytes() if isinstance(p, np.ndarray) else None
-        if key is None or self._last[0] != key:
+    def _at(self, p):
+        """Evaluation at `p` with sensitivities, kept for the last `p`.
+
+        A dict with q(T) ``qT``, dq(T)/dlam ``S`` and the joints ``x``;
+        the Jacobians and outputs derived from them are added to it when
+        first asked for (read-only arrays).
+        """
+        p = self.check(p)
+        key = p.tobytes()
+        if self._last[0] != key:
+            m, nb = self.robot.platform.m, self.basis.size
             q, S = self._kernel.rk4_sensitivities(
-                self.robot.platform.params, self.q0, lam, self._phi,
-                self.T / self.steps)
-            self._last = (key, (q[-1], S, x))
+                self.robot.platform.params, self.q0,
+                p[:self._nu].reshape(m, nb), self._phi, self.T / self.steps)
+            self._last = (key, {"qT": q[-1], "S": S, "x": p[self._nu:]})
             self.njev += 1
         return self._last[1]
+
+    def _derived(self, p, name, make):
+        at = self._at(p)
+        if name not in at:
+            value = make(at)
+            value.flags.writeable = False
+            at[name] = value
+        return at[name]
+
+    def _cached(self, p):
+        """The kept evaluation if it is at `p`, else None."""
+        if self._last[0] is not None and isinstance(p, np.ndarray) \
+                and p.dtype == float and p.tobytes() == self._last[0]:
+            return self._last[1]
+        return None
 
     def trajectory(self, p):
         """Platform and end-effector motion over [0, T] at configuration `p`.
@@ -148,6 +169,9 @@ class EndogenousKinematics:
     # --- the kinematics and its Jacobians -------------------------------
     def output(self, p):
         """End-effector position K(u, x) = k(q(T), x), eq. (3)."""
+        at = self._cached(p)
+        if at is not None:
+            return self.robot.arm.value(at["qT"], at["x"])
         q, x = self._states(p)
         return self.robot.arm.value(q[-1], x)
 
@@ -170,23 +194,26 @@ class EndogenousKinematics:
         Columns are the derivatives of :meth:`output` along the
         coordinates of `p`: C(T) times the sensitivities of q(T) (the
         integral term of (8)) for the control coefficients, D(T) for the
-        joints.
+        joints. The array is read-only (it is kept for reuse at `p`).
         """
-        qT, S, x = self._sensitivity(p)
-        C, D = self.robot.arm.derivatives(qT, x)
-        return np.hstack([C @ S, D])
+        def make(at):
+            C, D = self.robot.arm.derivatives(at["qT"], at["x"])
+            return np.hstack([C @ at["S"], D])
+        return self._derived(p, "J", make)
 
     def extended_jacobian(self, p):
         """Extended Jacobian (19): the Jacobian of :meth:`extended_output`."""
         ext = self._extension()
-        qT, S, x = self._sensitivity(p)
-        C, D = self.robot.arm.derivatives(qT, x)
-        Cb, Db = ext.derivatives(qT, x)
-        return np.hstack([np.vstack([C, Cb]) @ S, np.vstack([D, Db])])
+
+        def make(at):
+            J = self.jacobian(p)
+            Cb, Db = ext.derivatives(at["qT"], at["x"])
+            return np.vstack([J, np.hstack([Cb @ at["S"], Db])])
+        return self._derived(p, "J_ext", make)
 
     def mobility_matrix(self, p):
         """Mobility matrix M on the truncated space, eq. (11): S S^T."""
-        _, S, _ = self._sensitivity(p)
+        S = self._at(p)["S"]
         return S @ S.T
 
     def dexterity_matrix(self, p):

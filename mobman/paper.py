@@ -38,7 +38,8 @@ from .model import car_with_rtr_arm
 __all__ = ["L2", "L3", "YD", "GAMMA", "TOL", "START_POINTS", "Q03", "Q04",
            "LAMBDA0", "X01", "X02", "X03", "ALGORITHMS", "FIGURES",
            "RECONSTRUCTED", "robot", "start_posture", "kinematics",
-           "initial_configuration", "run", "run_all", "summary", "robustness"]
+           "initial_configuration", "run", "run_all", "summary", "robustness",
+           "truncation"]
 
 L2, L3 = 0.6, 0.4
 YD = np.array([0.0, 0.0, 1.0])
@@ -142,4 +143,27 @@ def robustness(q04_values=(0.0, np.pi / 8, np.pi / 6, np.pi / 4),
                                  "algorithm": algorithm,
                                  "converged": bool(res.success),
                                  "theta_final": res.theta})
+    return pd.DataFrame(rows)
+
+
+def truncation(harmonics=(1, 2, 3, 4, 5), **options):
+    """The nine runs with 1..5 harmonics per control: a long table.
+
+    Columns ``harmonics, start, algorithm, converged, theta_final,
+    dexterity_initial`` (dexterity (12) of the initial configuration,
+    which does not depend on the algorithm) and ``min_dexterity``.
+    """
+    rows = []
+    for h in harmonics:
+        for start in START_POINTS:
+            d0 = kinematics(start, harmonics=h).dexterity(
+                initial_configuration(harmonics=h))
+            for algorithm in ALGORITHMS:
+                res = run(start, algorithm, harmonics=h, **options)
+                rows.append({"harmonics": h, "start": start,
+                             "algorithm": algorithm,
+                             "converged": bool(res.success),
+                             "theta_final": res.theta,
+                             "dexterity_initial": d0,
+                             "min_dexterity": float(res.history.dexterity.min())})
     return pd.DataFrame(rows)

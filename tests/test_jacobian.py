@@ -95,7 +95,6 @@ def test_dexterity_matrix_and_dexterity(kin, configurations):
         J = kin.jacobian(p)
         Dm = kin.dexterity_matrix(p)
         _, C, D = V.mobility_matrix_l2(kin, p)
-        qT, S, x = kin._sensitivity(p)
         np.testing.assert_allclose(Dm, C @ kin.mobility_matrix(p) @ C.T + D @ D.T,
                                    atol=1e-10)                               # (11)
         assert np.isclose(kin.dexterity(p), np.sqrt(np.linalg.det(J @ J.T)))  # (12)
