@@ -47,6 +47,7 @@ _DTYPES = {**{c: float for c in ("radius", "angle", "heading", "x", "y",
            "algorithm": str, "converged": bool, "status": int, "njev": int}
 #: Modules whose source determines the results (the cache fingerprint).
 _SOURCES = ["model.py", "controls.py", "kernel_template.py", "kinematics.py",
+            "steppers.py",
             "jacobian.py", "algorithms.py", "paper.py", "atlas.py"]
 
 
