@@ -221,6 +221,7 @@ def plan(kin, p0, yd, algorithm="pinv", gamma=1.0, tol=1e-2,
                                                    "damping_threshold")}
     term = _nullspace_option(nullspace, nullspace_gain)
 
+    kin.forget()   # so that njev counts this run's integrations only
     njev0 = kin.njev
     rows = []
     last = {}

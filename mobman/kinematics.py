@@ -128,6 +128,10 @@ class EndogenousKinematics:
             self.njev += 1
         return self._last[1]
 
+    def forget(self):
+        """Drop the kept evaluation (the next one integrates afresh)."""
+        self._last = (None, None)
+
     def _derived(self, p, name, make):
         at = self._at(p)
         if name not in at:
