@@ -49,6 +49,15 @@ def _new(ncols=1, width=5.5, height=4.5):
     return fig, axes
 
 
+def _square_window(ax, points, margin=PATH_MARGIN, min_span=PATH_MIN_SPAN):
+    """Equal-aspect square limits around `points`, at least `min_span` wide."""
+    points = np.asarray(points, dtype=float)
+    centre = 0.5 * (points.min(0) + points.max(0))
+    half = 0.5 * max(min_span, np.ptp(points, axis=0).max() + 2 * margin)
+    ax.set(aspect="equal", xlim=(centre[0] - half, centre[0] + half),
+           ylim=(centre[1] - half, centre[1] + half))
+
+
 def draw_robot(ax, kin, p, index=0, colour="k", alpha=1.0):
     """Draw the robot, seen from above, at grid point `index` of [0, T].
 
@@ -116,13 +125,10 @@ def paths_figure(result, title=None):
     draw_robot(ax, kin, result.p, 0, colour="0.55")
     draw_robot(ax, kin, result.p, -1)
     ax.plot(*result.yd[:2], "x", color="C3", ms=10, mew=2, label="$y_d$")
-    pts = np.vstack([traj[["q1", "q2"]].to_numpy(),
-                     traj[["y1", "y2"]].to_numpy(), result.yd[:2]])
-    centre = 0.5 * (pts.min(0) + pts.max(0))
-    half = 0.5 * max(PATH_MIN_SPAN, np.ptp(pts, axis=0).max() + 2 * PATH_MARGIN)
-    ax.set(aspect="equal", xlabel="$x$", ylabel="$y$",
-           xlim=(centre[0] - half, centre[0] + half),
-           ylim=(centre[1] - half, centre[1] + half),
+    _square_window(ax, np.vstack([traj[["q1", "q2"]].to_numpy(),
+                                  traj[["y1", "y2"]].to_numpy(),
+                                  result.yd[:2]]))
+    ax.set(xlabel="$x$", ylabel="$y$",
            title=title or f"{LABELS[result.algorithm]}")
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=3,
               fontsize="small", frameon=False)
@@ -136,17 +142,14 @@ def convergence_figure(results, title=None):
     ----------
     results : dict
         Algorithm name -> PlanResult, all from one start point.
+    title : str, optional
+        Title of the axes.
     """
-    fig, (ax,) = _new(height=3.8)
-    for name, res in results.items():
-        h = res.history
-        ax.semilogy(h.theta, h.error, STYLES.get(name, "-"),
-                    color=COLOURS.get(name),
-                    label=LABELS.get(name, name)
-                    + ("" if res.success else " (did not converge)"))
+    fig = _history_figure(results, lambda h: h.error, r"$\|e(\theta)\|$",
+                          title, logy=True)
+    ax = fig.axes[0]
     tol = next(iter(results.values())).tol
     ax.axhline(tol, color="0.5", ls=":", lw=1, label="tolerance")
-    ax.set(xlabel=r"$\theta$", ylabel=r"$\|e(\theta)\|$", title=title)
     ax.legend(loc="best", fontsize="small")
     return fig
 
@@ -382,15 +385,6 @@ def basis_figure(basis, samples=401):
     ax.set(xlabel="$t$", ylabel=r"$\varphi_j(t)$", xlim=(0.0, basis.T))
     fig.legend(loc="outside right center", fontsize="small", frameon=False)
     return fig
-
-
-def _square_window(ax, points, margin=PATH_MARGIN, min_span=PATH_MIN_SPAN):
-    """Equal-aspect square limits around `points`, at least `min_span` wide."""
-    points = np.asarray(points, dtype=float)
-    centre = 0.5 * (points.min(0) + points.max(0))
-    half = 0.5 * max(min_span, np.ptp(points, axis=0).max() + 2 * margin)
-    ax.set(aspect="equal", xlim=(centre[0] - half, centre[0] + half),
-           ylim=(centre[1] - half, centre[1] + half))
 
 
 def motions_figure(cases, yd=None, min_span=PATH_MIN_SPAN):
