@@ -77,7 +77,7 @@ def jacobian_benchmark(repeat=5, number=2000):
              _best(kin.jacobian, points, repeat, number), dev(kin.jacobian)),
             ("solve_ivp sensitivities (RK45, rtol 1e-8)",
              _best(ivp, points, 3, 8), dev(ivp)),
-            ("finite differences over solve_ivp (rtol 1e-8)",
+            ("forward differences over solve_ivp (DOP853, rtol 1e-8)",
              _best(fd, points, 3, 8), dev(fd))]
     return rows
 
@@ -106,9 +106,9 @@ def report(repeat=5, number=2000, with_atlas=True):
     lines = ["Jacobian at the paper's settings (T = 1, 2 harmonics, 13 "
              f"coordinates), {BENCH_POINTS} configurations; deviation is the "
              "largest |J - J_ref|, J_ref by DOP853 at rtol = atol = 1e-12",
-             f"{'method':50s} {'time':>11s} {'ratio':>8s} {'deviation':>10s}"]
+             f"{'method':53s} {'time':>11s} {'ratio':>8s} {'deviation':>10s}"]
     for name, t, d in rows:
-        lines.append(f"{name:50s} {t * 1e6:8.1f} µs {t / base:7.1f}x {d:10.1e}")
+        lines.append(f"{name:53s} {t * 1e6:8.1f} µs {t / base:7.1f}x {d:10.1e}")
     seconds, table = runs_benchmark()
     ok = int(table.converged.sum())
     lines += ["", f"nine paper runs (paper.run_all): {seconds:.2f} s, "

@@ -59,4 +59,4 @@ def test_bench_prints_three_methods_and_runs():
     res = mobman("bench", "--repeat", "1", "--number", "50", "--no-atlas")
     assert res.returncode == 0, res.stderr
     assert "kin.jacobian" in res.stdout and "solve_ivp" in res.stdout
-    assert "finite differences" in res.stdout and "nine paper runs" in res.stdout
+    assert "forward differences" in res.stdout and "nine paper runs" in res.stdout
