@@ -11,6 +11,11 @@ parts:
       - file: notebooks/05_extended_jacobian
       - file: notebooks/06_adjoint_jacobian
       - file: notebooks/07_simulations
+  - caption: Beyond the paper
+    chapters:
+      - file: notebooks/08_convergence_atlas
+      - file: notebooks/09_robust_variants_and_peers
+      - file: notebooks/10_truncation_motion_second_robot
   - caption: Reproduction
     chapters:
       - file: book/reproduction

@@ -506,3 +506,53 @@ def harmonics_figure(harmonics, dexterity, limit, gap):
 
 
 __all__ += ["basis_figure", "motions_figure", "steps_figure", "harmonics_figure"]
+
+
+# --- figures of notebooks 08-10 ----------------------------------------------
+
+def damping_figure(result, damping=None, threshold=None, title=None):
+    """Smallest singular value of J and the damping along a damped run.
+
+    The damping lambda^2 of :func:`mobman.algorithms.damped_gain` is
+    damping^2 (1 - (sigma_min / threshold)^2) while sigma_min < threshold,
+    else 0; both are recomputed here at every recorded step of the run.
+
+    Parameters
+    ----------
+    result : PlanResult
+        A run of :func:`mobman.plan` (any algorithm; the damping is what
+        the damped gain would use along it).
+    damping, threshold : float, optional
+        Largest damping and the threshold on sigma_min; default those of
+        :mod:`mobman.algorithms` (``DAMPING``, ``DAMPING_THRESHOLD``).
+    title : str, optional
+        Figure title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Left: sigma_min(theta) with the threshold; right: lambda^2(theta).
+    """
+    from .algorithms import DAMPING, DAMPING_THRESHOLD
+
+    damping = DAMPING if damping is None else damping
+    threshold = DAMPING_THRESHOLD if threshold is None else threshold
+    kin, h = result.kin, result.history
+    sigma = np.array([np.linalg.svd(kin.jacobian(p), compute_uv=False)[-1]
+                      for p in h[kin.names].to_numpy()])
+    lam2 = np.where(sigma < threshold,
+                    damping ** 2 * (1.0 - (sigma / threshold) ** 2), 0.0)
+    fig, (left, right) = _new(2, width=4.2, height=3.4)
+    left.plot(h.theta, sigma, ".-", color="C0", ms=3)
+    left.axhline(threshold, color="C3", ls="--", lw=1, label="threshold")
+    left.set(xlabel=r"$\theta$", ylabel=r"$\sigma_{\min}(J)$")
+    left.legend(loc="best", fontsize="small")
+    right.plot(h.theta, lam2, ".-", color="C1", ms=3)
+    right.set(xlabel=r"$\theta$", ylabel=r"damping $\lambda^2$",
+              ylim=(-0.05 * damping ** 2, 1.05 * damping ** 2))
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+__all__ += ["damping_figure"]
