@@ -36,7 +36,7 @@ from .kinematics import EndogenousKinematics
 from .steppers import METHODS, make_stepper
 
 __all__ = ["plan", "PlanResult", "GAINS", "DIRECTIONS", "METHODS",
-           "dexterity_gradient", "damped_gain"]
+           "dexterity_gradient", "damped_gain", "damping_factor"]
 
 #: Largest theta integrated before a run is declared not convergent.
 THETA_MAX = 200.0
@@ -102,16 +102,26 @@ class PlanResult(OptimizeResult):
         return self.kin.trajectory(self.p)
 
 
+def damping_factor(sigma_min, damping=DAMPING, threshold=DAMPING_THRESHOLD):
+    """Adaptive damping lambda^2 of :func:`damped_gain`.
+
+    damping^2 (1 - (sigma_min / threshold)^2) while the smallest singular
+    value `sigma_min` of J is below `threshold`, else 0. Works on arrays.
+    """
+    s = np.asarray(sigma_min, dtype=float)
+    return np.where(s < threshold, damping ** 2 * (1.0 - (s / threshold) ** 2),
+                    0.0)
+
+
 def damped_gain(J, damping=DAMPING, threshold=DAMPING_THRESHOLD):
     """Damped least-squares gain J^T (J J^T + lambda^2 I)^-1.
 
-    lambda^2 = damping^2 (1 - (sigma_min / threshold)^2) when the smallest
-    singular value sigma_min of J is below `threshold`, else 0: the
+    With the damping lambda^2 of :func:`damping_factor`, this is the
     pseudoinverse (10) away from singular configurations.
     """
     J = np.asarray(J, dtype=float)
     sigma = np.linalg.svd(J, compute_uv=False)[-1]
-    lam2 = damping ** 2 * (1.0 - (sigma / threshold) ** 2) if sigma < threshold else 0.0
+    lam2 = float(damping_factor(sigma, damping, threshold))
     return np.linalg.solve(J @ J.T + lam2 * np.eye(J.shape[0]), J).T
 
 

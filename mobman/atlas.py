@@ -177,15 +177,20 @@ def sweep(radii, angles, headings=(0.0,), algorithms=paper.ALGORITHMS,
     if own:
         executor = cf.ProcessPoolExecutor(max_workers=os.cpu_count())
     try:
-        from tqdm.auto import tqdm
-        bar = tqdm(total=len(tasks), disable=not progress, unit="run")
+        if progress:
+            from tqdm.auto import tqdm
+            bar = tqdm(total=len(tasks), unit="run")
+        else:
+            bar = None
         futures = {executor.submit(run_batch, b, settings): i
                    for i, b in enumerate(batches)}
         done = [None] * len(batches)
         for fut in cf.as_completed(futures):
             done[futures[fut]] = fut.result()
-            bar.update(len(batches[futures[fut]]))
-        bar.close()
+            if bar is not None:
+                bar.update(len(batches[futures[fut]]))
+        if bar is not None:
+            bar.close()
     finally:
         if own:
             executor.shutdown()

@@ -55,6 +55,7 @@ def reproduce(out, formats):
 
 
 def main(argv=None):
+    """Run the command line with `argv` (default: sys.argv); exit status."""
     args = _parser().parse_args(argv)
     try:
         if args.command == "reproduce":

@@ -8,8 +8,11 @@ import pytest
 
 MODULES = ["mobman", "mobman.model", "mobman.controls", "mobman.kernel",
            "mobman.kinematics", "mobman.jacobian", "mobman.variational",
-           "mobman.algorithms", "mobman.paper", "mobman.figures",
-           "mobman.bench", "mobman.errors"]
+           "mobman.algorithms", "mobman.steppers", "mobman.paper",
+           "mobman.atlas", "mobman.peers", "mobman.figures",
+           "mobman.figures.paper_figures", "mobman.figures.sections",
+           "mobman.figures.beyond", "mobman.bench", "mobman.errors",
+           "mobman.cli"]
 
 
 @pytest.mark.parametrize("name", MODULES)
