@@ -1,0 +1,33 @@
+"""Figures of the paper (2-7), of the notebooks, and drawings of the robot.
+
+Every function returns a :class:`matplotlib.figure.Figure` (not attached to
+pyplot) and leaves showing or saving it to the caller; :func:`save` writes
+PNG and PDF atomically. The notebooks and ``python -m mobman reproduce``
+call the same functions. In a notebook, ``%matplotlib inline`` makes a
+returned Figure display as an image.
+
+=====================  ==================================================
+module                 figures
+=====================  ==================================================
+``_base``              styles, :func:`draw_robot`, :func:`save`
+``paper_figures``      Figs. 1-7: robot, paths, convergence
+``sections``           Sections 2-3: basis, motions, steps, harmonics,
+                       dexterity and Lyapunov function along runs
+``beyond``             atlas maps, damping, animation
+=====================  ==================================================
+"""
+
+from ._base import (BODY_HALF_WIDTH, COLOURS, DRAWN_LENGTH, LABELS,
+                    PATH_MARGIN, PATH_MIN_SPAN, STYLES, atomic_write,
+                    draw_robot, save, save_all)
+from .beyond import OUTCOMES, animation, atlas_figure, damping_figure
+from .paper_figures import (CAPTIONS, convergence_figure, paper_figures,
+                            paths_figure, robot_figure)
+from .sections import (basis_figure, dexterity_figure, harmonics_figure,
+                       lyapunov_figure, motions_figure, steps_figure)
+
+__all__ = ["draw_robot", "robot_figure", "paths_figure", "convergence_figure",
+           "paper_figures", "save", "save_all", "atomic_write", "CAPTIONS",
+           "atlas_figure", "animation", "damping_figure", "OUTCOMES",
+           "basis_figure", "motions_figure", "steps_figure",
+           "harmonics_figure", "dexterity_figure", "lyapunov_figure"]

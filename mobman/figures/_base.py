@@ -1,0 +1,115 @@
+"""Shared pieces of the figures: styles, axes, the robot drawing, saving."""
+
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.patches import Polygon
+
+#: Algorithm names as printed in legends.
+LABELS = {"pinv": "Jacobian pseudoinverse (15)",
+          "extended": "extended Jacobian (24)",
+          "adjoint": "adjoint Jacobian (29)"}
+COLOURS = {"pinv": "C0", "extended": "C1", "adjoint": "C2"}
+STYLES = {"pinv": "-", "extended": "--", "adjoint": "-."}
+#: Drawn body length of a platform without a length parameter.
+DRAWN_LENGTH = 0.8
+#: Margin and smallest side of the square window of the path figures.
+PATH_MARGIN, PATH_MIN_SPAN = 1.0, 4.0
+#: Half width of the drawn car body, in units of the car length.
+BODY_HALF_WIDTH = 0.25
+
+
+def _new(ncols=1, width=5.5, height=4.5):
+    fig = Figure(figsize=(width * ncols, height), layout="constrained")
+    axes = [fig.add_subplot(1, ncols, i + 1) for i in range(ncols)]
+    return fig, axes
+
+
+def _square_window(ax, points, margin=PATH_MARGIN, min_span=PATH_MIN_SPAN):
+    """Equal-aspect square limits around `points`, at least `min_span` wide."""
+    points = np.asarray(points, dtype=float)
+    centre = 0.5 * (points.min(0) + points.max(0))
+    half = 0.5 * max(min_span, np.ptp(points, axis=0).max() + 2 * margin)
+    ax.set(aspect="equal", xlim=(centre[0] - half, centre[0] + half),
+           ylim=(centre[1] - half, centre[1] + half))
+
+
+def _history_figure(results, values, ylabel, title, logy):
+    """One line per run of ``values(history)`` against theta."""
+    fig, (ax,) = _new(height=3.8)
+    plot = ax.semilogy if logy else ax.plot
+    for i, (name, res) in enumerate(results.items()):
+        h = res.history
+        plot(h.theta, values(h), STYLES.get(name, "-"),
+             color=COLOURS.get(name, f"C{i}"),
+             label=LABELS.get(name, name)
+             + ("" if res.success else " (did not converge)"))
+    ax.set(xlabel=r"$\theta$", ylabel=ylabel, title=title)
+    ax.legend(loc="best", fontsize="small")
+    return fig
+
+
+def draw_robot(ax, kin, p, index=0, colour="k", alpha=1.0):
+    """Draw the robot, seen from above, at grid point `index` of [0, T].
+
+    The platform is the car's body (from the rear axle, the posture
+    point, to the front axle) with its steered front wheel, when the
+    platform has a steering angle; the arm is drawn as its projection from
+    the posture point to the end effector.
+    """
+    traj = kin.trajectory(p).iloc[index]
+    pl, arm = kin.robot.platform, kin.robot.arm
+    q = traj[list(pl.states)].to_numpy(dtype=float)
+    y = traj[list(arm.outputs)].to_numpy(dtype=float)
+    length = pl.params[0] if pl.params.size else DRAWN_LENGTH
+    head = np.array([np.cos(q[2]), np.sin(q[2])])
+    side = np.array([-head[1], head[0]])
+    base = q[:2]
+    w = BODY_HALF_WIDTH * length
+    corners = [base - w * side, base + length * head - w * side,
+               base + length * head + w * side, base + w * side]
+    ax.add_patch(Polygon(corners, closed=True, fill=False, ec=colour,
+                         alpha=alpha, lw=1.2))
+    if pl.n > 3:  # steered front wheel
+        wheel = np.array([np.cos(q[2] + q[3]), np.sin(q[2] + q[3])])
+        front = base + length * head
+        ax.plot(*np.array([front - 0.2 * wheel, front + 0.2 * wheel]).T,
+                color=colour, lw=3, alpha=alpha, solid_capstyle="butt")
+    ax.plot(*np.array([base, y[:2]]).T, color=colour, lw=2, alpha=alpha)
+    ax.plot(*y[:2], "o", color=colour, ms=5, alpha=alpha)
+
+
+def atomic_write(path, write):
+    """Call ``write(tmp_path)`` and move the result onto `path`."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.",
+                               suffix=path.suffix)
+    os.close(fd)
+    try:
+        write(tmp)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)   # mkstemp makes it private
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+    return path
+
+
+def save(fig, name, outdir, formats=("png", "pdf"), dpi=150):
+    """Write `fig` as ``outdir/name.<format>``; returns the paths."""
+    return [atomic_write(Path(outdir) / f"{name}.{fmt}",
+                         lambda tmp, fmt=fmt: fig.savefig(tmp, format=fmt,
+                                                          dpi=dpi))
+            for fmt in formats]
+
+
+def save_all(figs, outdir, formats=("png", "pdf")):
+    """Write ``{number: Figure}`` as ``fig<number>.<format>``; returns names."""
+    return [path.name for number, fig in figs.items()
+            for path in save(fig, f"fig{number}", outdir, formats)]

@@ -1,0 +1,148 @@
+"""Figures beyond the paper: atlas maps, damping along a run, animation."""
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from ._base import _new, draw_robot
+from .paper_figures import paths_figure
+
+#: Outcome classes of an atlas map: status -> (label, colour).
+OUTCOMES = {0: ("converged", "#4c9f70"), 1: ("theta_max reached", "#f2b134"),
+            2: ("singular configuration", "#d1495b"), 3: ("stalled", "#6c4675")}
+
+
+def atlas_figure(table, value="status", heading=None, title=None):
+    """Maps of an atlas (:func:`mobman.atlas.sweep`), one per algorithm.
+
+    Each start position is drawn where it is in the plane, in polar
+    coordinates about the goal at the origin, coloured by `value`: ``"status"`` (the outcome),
+    ``"theta"`` (theta needed, converged runs only; log scale) or a
+    numeric column such as ``"dexterity_min"`` (log scale) or ``"njev"``.
+    All maps share one colour scale.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        A sweep's table.
+    value : str
+        Column to colour by.
+    heading : float, optional
+        Which initial heading to show (default: the first in the table).
+    title : str, optional
+        Figure title.
+    """
+    from matplotlib.colors import BoundaryNorm, ListedColormap, LogNorm
+
+    if value not in table.columns:
+        raise ValueError(f"value must be a column of the table, got {value!r}")
+    heading = table.heading.iloc[0] if heading is None else heading
+    part = table[np.isclose(table.heading, heading)]
+    algs = list(dict.fromkeys(part.algorithm))
+    fig = Figure(figsize=(3.6 * len(algs), 4.2), layout="constrained")
+    axes = [fig.add_subplot(1, len(algs), i + 1, projection="polar")
+            for i in range(len(algs))]
+    vals = part[value] if value != "theta" else part.theta[part.converged]
+    shared = (float(vals.min()), float(vals.max())) if len(vals) else (None, None)
+    for ax, alg in zip(axes, algs):
+        t = part[part.algorithm == alg]
+        radii, angles = np.unique(t.radius), np.unique(t.angle)
+        grid = t.pivot_table(index="radius", columns="angle", values=value,
+                             aggfunc="first").reindex(index=radii, columns=angles)
+        C = grid.to_numpy(dtype=float)
+        if value == "theta":
+            ok = t.pivot_table(index="radius", columns="angle", values="converged",
+                               aggfunc="first").reindex(index=radii, columns=angles)
+            C = np.where(ok.to_numpy(dtype=bool), C, np.nan)
+        if value == "status":
+            cmap = ListedColormap([OUTCOMES[k][1] for k in sorted(OUTCOMES)])
+            kw = dict(cmap=cmap, norm=BoundaryNorm(np.arange(-0.5, 4.5), cmap.N))
+        elif value.startswith("dexterity") or value == "theta":
+            kw = dict(cmap="viridis", norm=LogNorm(*shared))
+        else:
+            kw = dict(cmap="viridis", vmin=shared[0], vmax=shared[1])
+        # close the circle: repeat the first angle at 2 pi
+        A = np.append(angles, angles[0] + 2 * np.pi)
+        mesh = ax.pcolormesh(A, radii, np.hstack([C, C[:, :1]]),
+                             shading="nearest", **kw)
+        ax.set_title(alg)
+        ax.set_rlabel_position(100)
+        ax.tick_params(labelsize="x-small")
+    if value == "status":
+        from matplotlib.patches import Patch
+        fig.legend(handles=[Patch(color=c, label=l) for l, c in OUTCOMES.values()],
+                   loc="outside lower center", ncol=4, fontsize="small",
+                   frameon=False)
+    else:
+        fig.colorbar(mesh, ax=axes, shrink=0.8, label=value)
+    fig.suptitle(title or f"start positions, heading q03 = {heading:.3g}")
+    return fig
+
+
+def damping_figure(result, damping=None, threshold=None, title=None):
+    """Smallest singular value of J and the damping along a damped run.
+
+    The damping lambda^2 of :func:`mobman.algorithms.damped_gain` is
+    damping^2 (1 - (sigma_min / threshold)^2) while sigma_min < threshold,
+    else 0; both are recomputed here at every recorded step of the run.
+
+    Parameters
+    ----------
+    result : PlanResult
+        A run of :func:`mobman.plan` (any algorithm; the damping is what
+        the damped gain would use along it).
+    damping, threshold : float, optional
+        Largest damping and the threshold on sigma_min; default those of
+        :mod:`mobman.algorithms` (``DAMPING``, ``DAMPING_THRESHOLD``).
+    title : str, optional
+        Figure title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Left: sigma_min(theta) with the threshold; right: lambda^2(theta).
+    """
+    from ..algorithms import DAMPING, DAMPING_THRESHOLD, damping_factor
+
+    damping = DAMPING if damping is None else damping
+    threshold = DAMPING_THRESHOLD if threshold is None else threshold
+    kin, h = result.kin, result.history
+    sigma = np.array([np.linalg.svd(kin.jacobian(p), compute_uv=False)[-1]
+                      for p in h[kin.names].to_numpy()])
+    lam2 = damping_factor(sigma, damping, threshold)
+    fig, (left, right) = _new(2, width=4.2, height=3.4)
+    left.plot(h.theta, sigma, ".-", color="C0", ms=3)
+    left.axhline(threshold, color="C3", ls="--", lw=1, label="threshold")
+    left.set(xlabel=r"$\theta$", ylabel=r"$\sigma_{\min}(J)$")
+    left.legend(loc="best", fontsize="small")
+    right.plot(h.theta, lam2, ".-", color="C1", ms=3)
+    right.set(xlabel=r"$\theta$", ylabel=r"damping $\lambda^2$",
+              ylim=(-0.05 * damping ** 2, 1.05 * damping ** 2))
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def animation(result, frames=40, dpi=60):
+    """The robot moving over [0, T] along a run's final plan.
+
+    Returns a :class:`matplotlib.animation.FuncAnimation`; in a notebook,
+    ``IPython.display.HTML(animation(res).to_jshtml())`` embeds it as
+    JavaScript (no ffmpeg needed).
+    """
+    from matplotlib.animation import FuncAnimation
+
+    fig = paths_figure(result)
+    fig.set_dpi(dpi)
+    ax = fig.axes[0]
+    steps = result.kin.steps
+    index = np.linspace(0, steps, frames).round().astype(int)
+    n_static = (len(ax.lines), len(ax.patches))
+
+    def draw(k):
+        for artist in ax.lines[n_static[0]:] + ax.patches[n_static[1]:]:
+            artist.remove()
+        draw_robot(ax, result.kin, result.p, index[k], colour="C3")
+        ax.set_title(f"t = {index[k] / steps * result.kin.T:.2f}")
+        return []
+
+    return FuncAnimation(fig, draw, frames=frames, interval=80)
