@@ -26,8 +26,7 @@ def dexterity_matrix(J):
 
 def dexterity(J):
     """Dexterity sqrt(det(J J^T)), eq. (12)."""
-    J = np.asarray(J, dtype=float)
-    det = np.linalg.det(J @ J.T)
+    det = np.linalg.det(dexterity_matrix(J))
     return float(np.sqrt(max(det, 0.0)))
 
 

@@ -64,6 +64,7 @@ class EndogenousKinematics:
         pl = robot.platform
         self._nu = pl.m * self.basis.size
         self._last = (None, None)
+        self._last_states = (None, None)
         #: Sensitivity integrations so far (Jacobian evaluations).
         self.njev = 0
 
@@ -105,10 +106,17 @@ class EndogenousKinematics:
 
     # --- integration -----------------------------------------------------
     def _states(self, p):
-        lam, x = self.split(p)
-        q = self._kernel.rk4_states(self.robot.platform.params, self.q0, lam,
-                                    self._phi, self.T / self.steps)
-        return q, x
+        """(q on the grid, x), read-only, kept for the last `p` asked."""
+        p = self.check(p)
+        key = p.tobytes()
+        if self._last_states[0] != key:
+            m, nb = self.robot.platform.m, self.basis.size
+            q = self._kernel.rk4_states(self.robot.platform.params, self.q0,
+                                        p[:self._nu].reshape(m, nb),
+                                        self._phi, self.T / self.steps)
+            q.flags.writeable = False
+            self._last_states = (key, (q, p[self._nu:].copy()))
+        return self._last_states[1]
 
     def _at(self, p):
         """Evaluation at `p` with sensitivities, kept for the last `p`.
@@ -129,8 +137,9 @@ class EndogenousKinematics:
         return self._last[1]
 
     def forget(self):
-        """Drop the kept evaluation (the next one integrates afresh)."""
+        """Drop the kept evaluations (the next ones integrate afresh)."""
         self._last = (None, None)
+        self._last_states = (None, None)
 
     def _derived(self, p, name, make):
         at = self._at(p)
