@@ -11,7 +11,7 @@ planning algorithms for mobile manipulators*, IFAC World Congress 2002.
 """
 
 from . import paper
-from .algorithms import DIRECTIONS, GAINS, PlanResult, plan
+from .algorithms import ALGORITHMS, METHODS, PlanResult, plan
 from .controls import FourierBasis
 from .errors import SingularConfigurationError
 from .kinematics import EndogenousKinematics
@@ -19,6 +19,6 @@ from .model import MobileManipulator, Platform, TaskMap
 
 __version__ = "0.1.0"
 
-__all__ = ["paper", "plan", "PlanResult", "DIRECTIONS", "GAINS", "FourierBasis",
+__all__ = ["paper", "plan", "PlanResult", "ALGORITHMS", "METHODS", "FourierBasis",
            "SingularConfigurationError", "EndogenousKinematics",
            "MobileManipulator", "Platform", "TaskMap", "__version__"]

@@ -24,7 +24,7 @@ import numpy as np
 import pandas as pd
 
 from . import __version__, paper
-from .algorithms import DIRECTIONS, plan
+from .algorithms import ALGORITHMS, plan
 from .errors import check_choice, check_positive, check_vector
 from .figures import atomic_write
 from .kinematics import EndogenousKinematics
@@ -126,7 +126,7 @@ def sweep(radii, angles, headings=(0.0,), algorithms=paper.ALGORITHMS,
     headings : array_like
         Initial headings q03.
     algorithms : sequence of str
-        Names in :data:`mobman.algorithms.DIRECTIONS`.
+        Names in :data:`mobman.algorithms.ALGORITHMS`.
     executor : concurrent.futures.Executor, optional
         Where to run: default, a process pool on the local cores. A Dask
         cluster: ``distributed.Client(...).get_executor()``.
@@ -152,7 +152,7 @@ def sweep(radii, angles, headings=(0.0,), algorithms=paper.ALGORITHMS,
     headings = check_vector(headings, "headings")
     if np.any(radii <= 0):
         raise ValueError("radii must be > 0")
-    algorithms = tuple(check_choice(a, "algorithm", DIRECTIONS)
+    algorithms = tuple(check_choice(a, "algorithm", ALGORITHMS)
                        for a in algorithms)
     opts = {**ATLAS_OPTIONS, **options}
     settings = {"q04": float(q04), "x02": float(x02), "x03": float(x03),

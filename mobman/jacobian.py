@@ -11,7 +11,8 @@ import numpy as np
 from .errors import SingularConfigurationError
 
 __all__ = ["SINGULAR_THRESHOLD", "dexterity_matrix", "dexterity",
-           "pseudoinverse", "extended_pseudoinverse", "nullspace_projector",
+           "pseudoinverse", "pseudoinverse_and_dexterity",
+           "extended_pseudoinverse", "nullspace_projector",
            "adjoint"]
 
 #: Dexterity (12) below which a configuration is treated as singular.
@@ -31,17 +32,18 @@ def dexterity(J):
 
 
 def _right_inverse(J, p, threshold, what):
-    """J^T (J J^T)^-1 through a QR factorisation of J^T, or raise.
+    """(J^T (J J^T)^-1, dexterity) through a QR factorisation of J^T.
 
     With J^T = Q R, J J^T = R^T R, so J# = Q R^-T and the dexterity (12) is
     |det R|; the factorisation keeps the error at cond(J), not cond(J)^2.
+    Raises SingularConfigurationError below `threshold` (or at NaN).
     """
     J = np.asarray(J, dtype=float)
     Q, R = np.linalg.qr(J.T)
     d = float(np.abs(np.prod(np.diag(R))))
     if not d >= threshold:  # also catches NaN
         raise SingularConfigurationError(d, threshold, p, what)
-    return np.linalg.solve(R, Q.T).T
+    return np.linalg.solve(R, Q.T).T, d
 
 
 def pseudoinverse(J, p=None, threshold=SINGULAR_THRESHOLD):
@@ -61,6 +63,11 @@ def pseudoinverse(J, p=None, threshold=SINGULAR_THRESHOLD):
     SingularConfigurationError
         If the dexterity is below `threshold`.
     """
+    return _right_inverse(J, p, threshold, "dexterity matrix (11)")[0]
+
+
+def pseudoinverse_and_dexterity(J, p=None, threshold=SINGULAR_THRESHOLD):
+    """(J#, dexterity (12)) from one factorisation; see :func:`pseudoinverse`."""
     return _right_inverse(J, p, threshold, "dexterity matrix (11)")
 
 
@@ -71,7 +78,7 @@ def extended_pseudoinverse(J_ext, r, p=None, threshold=SINGULAR_THRESHOLD):
     Jacobian (19): J^E# eta = J_ext# (eta, 0).
     """
     return _right_inverse(J_ext, p, threshold,
-                          "extended dexterity matrix (21)")[:, :r]
+                          "extended dexterity matrix (21)")[0][:, :r]
 
 
 def nullspace_projector(J, p=None, threshold=SINGULAR_THRESHOLD):

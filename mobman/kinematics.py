@@ -18,11 +18,50 @@ from .errors import check_positive, check_vector
 from .kernel import rk4_for
 from .model import MobileManipulator
 
-__all__ = ["EndogenousKinematics", "DEFAULT_STEPS"]
+__all__ = ["EndogenousKinematics", "Evaluation", "DEFAULT_STEPS",
+           "check_real"]
 
 #: RK4 steps on [0, T]: the Jacobian is then within 1e-8 of a tight
 #: DOP853 reference at the paper's settings (see ``python -m mobman bench``).
 DEFAULT_STEPS = 200
+
+
+def check_real(value, name, size=None, ndim=1):
+    """:func:`mobman.errors.check_vector`, refusing complex and object data.
+
+    Numbers are cast to float; an array of complex numbers, objects,
+    strings or booleans is a ValueError (instead of a cast that drops the
+    imaginary part with only a warning).
+    """
+    try:
+        kind = np.asarray(value).dtype.kind
+    except (TypeError, ValueError):
+        kind = "O"
+    if kind in "USV":
+        raise ValueError(f"{name} must be an array of numbers, got "
+                         f"{type(value).__name__}")
+    if kind not in "iuf":
+        what = {"c": "complex", "O": "object", "b": "boolean"}.get(kind, "non-numeric")
+        raise ValueError(f"{name} must be an array of real numbers, got "
+                         f"{what} data")
+    return check_vector(value, name, size, ndim)
+
+
+class Evaluation:
+    """One integration of (1), and of (5) if asked, at a configuration.
+
+    Attributes (read-only arrays): ``p``; ``qT`` the posture q(T); ``x``
+    the joints; ``y`` the output K(p), eq. (3); ``S`` = dq(T)/dlam and
+    ``J`` the Jacobian (8), or None for a state-only integration.
+    """
+
+    __slots__ = ("p", "qT", "x", "y", "S", "J")
+
+    def __init__(self, p, qT, x, y, S, J):
+        for a in (p, qT, x, y, S, J):
+            if a is not None:
+                a.flags.writeable = False
+        self.p, self.qT, self.x, self.y, self.S, self.J = p, qT, x, y, S, J
 
 
 class EndogenousKinematics:
@@ -48,6 +87,11 @@ class EndogenousKinematics:
     it, so it is the exact derivative of :meth:`output` as computed. The
     last sensitivity computation is kept, so asking for the output, the
     Jacobian and the dexterity at the same `p` integrates once.
+    :meth:`evaluate` integrates without touching that cache.
+
+    The state is read-only: ``q0`` is an immutable array, and the kept
+    evaluation is keyed on `p` and on the model's parameter vectors too,
+    so editing those in place cannot return a stale value.
     """
 
     def __init__(self, robot, q0, T=1.0, harmonics=2, steps=DEFAULT_STEPS):
@@ -55,7 +99,8 @@ class EndogenousKinematics:
             raise ValueError("robot must be a MobileManipulator, got "
                              f"{type(robot).__name__}")
         self.robot = robot
-        self.q0 = check_vector(q0, "q0", robot.platform.n)
+        self._q0 = check_real(q0, "q0", robot.platform.n).copy()
+        self._q0.flags.writeable = False
         self.basis = FourierBasis(T, harmonics)
         self.steps = int(check_positive(steps, "steps", integer=True))
         self.T = self.basis.T
@@ -67,6 +112,11 @@ class EndogenousKinematics:
         self._last_states = (None, None)
         #: Sensitivity integrations so far (Jacobian evaluations).
         self.njev = 0
+
+    @property
+    def q0(self):
+        """Initial posture of the platform (read-only)."""
+        return self._q0
 
     # --- coordinates -----------------------------------------------------
     @property
@@ -88,8 +138,8 @@ class EndogenousKinematics:
                 f"steps={self.steps})")
 
     def check(self, p, name="p"):
-        """`p` as a finite float vector of the right size, or ValueError."""
-        return check_vector(p, name, self.size)
+        """`p` as a finite real vector of the right size, or ValueError."""
+        return check_real(p, name, self.size)
 
     def split(self, p):
         """(lam, x): the (m, nb) control coefficients and the joints."""
@@ -105,10 +155,53 @@ class EndogenousKinematics:
         return np.concatenate([lam.ravel(), x])
 
     # --- integration -----------------------------------------------------
+    def _key(self, p):
+        # the parameters are part of the key: an in-place edit is a miss
+        r = self.robot
+        ext = r.extension.params.tobytes() if r.extension is not None else b""
+        return (p.tobytes(), r.platform.params.tobytes(),
+                r.arm.params.tobytes(), ext)
+
+    def evaluate(self, p, derivatives=True):
+        """Integrate at `p`: an :class:`Evaluation`, no cache involved.
+
+        Parameters
+        ----------
+        p : array_like, shape (size,)
+            Endogenous configuration.
+        derivatives : bool
+            Also integrate the sensitivities (5) and form the Jacobian (8);
+            otherwise ``S`` and ``J`` are None and the integration costs
+            about 40 % of one with sensitivities.
+        """
+        return self._integrate(self.check(p).copy(), derivatives)
+
+    def _integrate(self, p, derivatives):
+        """:meth:`evaluate` on a float vector the caller owns, unchecked."""
+        pl, arm = self.robot.platform, self.robot.arm
+        lam = p[:self._nu].reshape(pl.m, self.basis.size)
+        h = self.T / self.steps
+        if derivatives:
+            q, S = self._kernel.rk4_sensitivities(pl.params, self._q0, lam,
+                                                  self._phi, h)
+        else:
+            q = self._kernel.rk4_states(pl.params, self._q0, lam, self._phi, h)
+            S = None
+        qT, x = q[-1], p[self._nu:]
+        y = np.empty(arm.r)
+        arm.k(qT, x, arm.params, y)
+        J = None
+        if derivatives:
+            C, J = np.empty((arm.r, pl.n)), np.empty((arm.r, self.size))
+            arm.k_q(qT, x, arm.params, C)
+            arm.k_x(qT, x, arm.params, J[:, self._nu:])
+            np.matmul(C, S, out=J[:, :self._nu])
+        return Evaluation(p, qT, x, y, S, J)
+
     def _states(self, p):
         """(q on the grid, x), read-only, kept for the last `p` asked."""
         p = self.check(p)
-        key = p.tobytes()
+        key = self._key(p)
         if self._last_states[0] != key:
             m, nb = self.robot.platform.m, self.basis.size
             q = self._kernel.rk4_states(self.robot.platform.params, self.q0,
@@ -126,7 +219,7 @@ class EndogenousKinematics:
         first asked for (read-only arrays).
         """
         p = self.check(p)
-        key = p.tobytes()
+        key = self._key(p)
         if self._last[0] != key:
             m, nb = self.robot.platform.m, self.basis.size
             q, S = self._kernel.rk4_sensitivities(
@@ -152,7 +245,8 @@ class EndogenousKinematics:
     def _cached(self, p):
         """The kept evaluation if it is at `p`, else None."""
         if self._last[0] is not None and isinstance(p, np.ndarray) \
-                and p.dtype == float and p.tobytes() == self._last[0]:
+                and p.dtype == float and p.shape == (self.size,) \
+                and self._key(p) == self._last[0]:
             return self._last[1]
         return None
 

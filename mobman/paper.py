@@ -30,7 +30,7 @@ FIGURES : figure number -> (start, algorithm) of the paper's Figs. 2-4.
 import numpy as np
 import pandas as pd
 
-from .algorithms import plan
+from .algorithms import PAPER_ALGORITHMS, plan
 from .errors import check_choice
 from .kinematics import DEFAULT_STEPS, EndogenousKinematics
 from .model import car_with_rtr_arm
@@ -50,7 +50,9 @@ Q03 = 0.0
 Q04 = 0.0
 LAMBDA0 = (0.01, -0.01)
 X01, X02, X03 = 0.0, np.pi / 2, np.pi / 4
-ALGORITHMS = ("pinv", "extended", "adjoint")
+#: The paper's three algorithms, in the order of the paper (an alias of
+#: the names in mobman.algorithms.ALGORITHMS that have an equation).
+ALGORITHMS = PAPER_ALGORITHMS
 FIGURES = {2: ("P", "pinv"), 3: ("Q", "extended"), 4: ("R", "adjoint")}
 
 #: What the scan does not show: name -> (our value, what the scan shows).

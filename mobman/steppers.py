@@ -1,144 +1,358 @@
-"""Integrators of the theta-flows dp/dtheta = -gamma G(p) e (+ null space).
+"""Integrators of the theta-flows: a base class and its variants, by name.
 
-Each stepper advances (theta, p) by one accepted step and can locate, inside
-its last step, the theta where ||e|| first drops below the tolerance.
+A stepper advances (theta, p) along a :class:`mobman.flows.ThetaFlow` one
+accepted step at a time, in the manner of scipy's ``OdeSolver``;
+:func:`mobman.plan` is a loop over :meth:`Stepper.step`.
 
 ``"RK45"``, ``"RK23"``, ``"DOP853"``
     scipy's adaptive Runge-Kutta methods on the flow.
 ``"euler"``
     Fixed steps; with gamma * step = 1 the pseudoinverse flow is Newton's
-    method.
+    method. Stable for h gamma lambda_max(J G) < 2 only.
 ``"exponential"``
-    Adaptive exponential Euler with the Jacobian frozen over a step. With
-    J G = M fixed, the task error of the linearised flow obeys
-    de/dtheta = -gamma M e exactly, so over a step h
-
-        e(h) = expm(-gamma h M) e,    p(h) = p - gamma h G phi1(-gamma h M) e,
-
-    phi1(A) = integral_0^1 expm(A s) ds, both computed from the eigenvalues
-    of the symmetric r x r matrix M. A step is accepted when the true
-    error at p(h) is within ``EXP_RTOL`` ||e|| of e(h). This removes the
-    stiffness of the adjoint flow (M = D has a wide spread of eigenvalues),
-    which an explicit Runge-Kutta method pays for with tiny steps.
+    Adaptive exponential Euler with the Jacobian frozen over a step, see
+    :class:`Exponential`.
 """
 
 import numpy as np
 from scipy.integrate import DOP853, RK23, RK45
+from scipy.linalg import expm
 
-__all__ = ["METHODS", "make_stepper"]
+from .errors import SingularConfigurationError, check_positive
+from .flows import FlowStop
 
-#: Bisection steps locating theta where ||e|| crosses tol inside a step.
-CROSSING_ITERATIONS = 30
+__all__ = ["Stepper", "ScipyStepper", "Euler", "Exponential", "METHODS",
+           "SINGULAR", "UNSTABLE", "STEP_FLOOR", "FLOW_RTOL", "FLOW_ATOL",
+           "search_crossing"]
+
+#: Status of a run that met a singular configuration (a PlanResult status).
+SINGULAR = 2
+#: Status of a fixed-step run past its stability limit.
+UNSTABLE = 5
+#: Status of a run whose step fell below the floor MIN_STEP.
+STEP_FLOOR = 8
+#: Smallest step, relative to the flow's time scale 1/gamma (solve_ivp
+#: stops at 10 eps |theta|; a flow this stiff is better integrated by the
+#: exponential stepper than crawled through).
+MIN_STEP = 1e-9
+#: Adaptive Runge-Kutta tolerances on p (the flow itself, not the task).
+FLOW_RTOL, FLOW_ATOL = 1e-6, 1e-9
+#: Crossing search: largest number of evaluations, and the relative
+#: accuracy in ||e|| at which it stops below tol.
+CROSSING_ITERATIONS, CROSSING_RTOL = 30, 1e-3
 #: Exponential stepper: first step (times 1/gamma), growth and shrink
 #: factors, and the accepted deviation from the linear prediction.
 EXP_H0, EXP_GROW, EXP_SHRINK, EXP_RTOL = 0.5, 2.0, 0.5, 1e-2
-#: Exponential stepper: smallest step before giving up (times 1/gamma).
-EXP_HMIN = 1e-10
+#: Forward Euler on de/dtheta = -gamma M e is stable for h gamma |lambda| < 2.
+EULER_LIMIT = 2.0
 
 
-class _Scipy:
-    def __init__(self, cls, rhs, p0, theta_max, rtol, atol):
-        self.solver = cls(rhs, 0.0, p0, theta_max, rtol=rtol, atol=atol)
+class Stepper:
+    """Base class of theta-flow integrators: the specification.
 
-    def step(self):
-        msg = self.solver.step()
-        if self.solver.status == "failed":
-            raise RuntimeError(f"theta integrator failed: {msg}")
-        return self.solver.t, self.solver.y.copy()
+    A stepper starts at ``theta = 0``, ``p = p0`` and advances by accepted
+    steps. The driver calls :meth:`start` (the first evaluation), then
+    :meth:`step` while ``status == "running"``, and reads ``theta``,
+    ``p``, ``point`` (the flow's :class:`~mobman.flows.FlowPoint` at p)
+    and ``nsteps`` after each. ``step(tol)`` ends the step at the first
+    point with ||e|| < tol inside it, found by :meth:`crossing`.
 
-    def crossing(self, error):
-        sol = self.solver.dense_output()
-        s = _bisect(lambda th: error(sol(th)), self.solver.t_old, self.solver.t)
-        return s, sol(s)
+    A subclass provides:
 
+    1. ``options`` (dict): its keyword options and defaults; its
+       ``__init__(flow, theta_max, p0, **options)`` calls
+       ``Stepper.__init__(self, flow, theta_max, p0)`` and checks them
+       (ValueError naming the option). Nothing is evaluated before
+       :meth:`start`.
+    2. ``_step_impl()``: advance one accepted step, setting
+       ``self.theta``, ``self.p`` and ``self.point`` (never beyond
+       ``theta_max``), and keep what :meth:`crossing` needs. It asks the
+       flow for every value (``flow.at(p)``: e, J, G, the null-space move
+       and dp/dtheta; ``flow.error(p)``: e from a state-only integration),
+       so that evaluations are counted and checked. It reports failure by
+       raising :class:`~mobman.flows.FlowStop` (status and message) or
+       letting :class:`~mobman.SingularConfigurationError` through; the
+       base class turns either into ``status = "failed"``, ``code`` and
+       ``message``, never an exception for the driver.
+    3. ``crossing(tol)``: given ||e|| < tol at the end of the last step
+       and not at its start (``err_old``), the first (theta, p) inside
+       that step where ||e|| < tol, to the accuracy ``CROSSING_RTOL`` in
+       ||e|| (see :func:`search_crossing`). The base class returns the
+       end point (right for iterations such as Newton's, whose iterates
+       are the answer).
+    4. Optionally ``instability``: None, or a message saying that the run
+       went past its stability limit (fixed steps); the driver then
+       reports a run that did not converge as unstable.
+    """
 
-class _Euler:
-    def __init__(self, rhs, p0, theta_max, h):
-        self.rhs, self.p, self.theta, self.theta_max, self.h = rhs, p0, 0.0, theta_max, h
+    options = {}
 
-    def step(self):
-        h = min(self.h, self.theta_max - self.theta)
-        self.p = self.p + h * self.rhs(self.theta, self.p)
-        self.theta += h
+    def __init__(self, flow, theta_max, p0):
+        self.flow, self.theta_max, self.p = flow, theta_max, p0
+        self.theta, self.theta_old, self.nsteps = 0.0, 0.0, 0
+        self.point = None
+        self.status, self.code, self.message = "running", None, ""
+        self.instability = None
+
+    def start(self):
+        """Evaluate the flow at p0 (failures set the status)."""
+        self._guarded(lambda: setattr(self, "point", self.flow.at(self.p)))
+
+    def step(self, tol=None):
+        """One accepted step; sets ``status`` "failed" instead of raising."""
+        if self.status != "running" or self.point is None:
+            raise RuntimeError("step() needs a started, running stepper")
+        self.err_old = self.point.err
+        if self._guarded(self._step_impl):
+            self.nsteps += 1
+            if tol is not None and self.point.err < tol <= self.err_old:
+                self._guarded(lambda: self._cut(tol))
+
+    def _cut(self, tol):
+        theta, p = self.crossing(tol)
+        self.point = self.flow.at(p)
+        self.theta, self.p = theta, self.point.p
+
+    def _guarded(self, action):
+        theta = self.theta
+        try:
+            action()
+            return True
+        except FlowStop as stop:
+            self._fail(stop.status, f" at theta = {theta:.4g}{stop.message}")
+        except SingularConfigurationError as exc:
+            self._fail(SINGULAR, f" at theta = {theta:.4g} (dexterity "
+                       f"{exc.dexterity:.3e} < {exc.threshold:.0e})")
+        return False
+
+    def _fail(self, code, message):
+        self.status, self.code, self.message = "failed", code, message
+
+    def _floor(self, h):
+        if h < MIN_STEP / self.flow.gamma:
+            raise FlowStop(STEP_FLOOR, f": step {h:.3g} < {MIN_STEP:g}/gamma "
+                           "(the flow is too stiff for this method; try "
+                           "method='exponential')")
+
+    def _step_impl(self):
+        raise NotImplementedError
+
+    def crossing(self, tol):
+        """First (theta, p) in the last step with ||e|| < tol; see above."""
         return self.theta, self.p
 
-    def crossing(self, error):
-        return self.theta, self.p   # Euler/Newton iterates are the answer
 
+def search_crossing(error, lo, hi, err_lo, err_hi, tol):
+    """First s in [lo, hi] with error(s) < tol, by regula falsi on ln ||e||.
 
-class _Exponential:
-    def __init__(self, kin, yd, gain, gamma, p0, theta_max):
-        self.kin, self.yd, self.gain, self.gamma = kin, yd, gain, gamma
-        self.p, self.theta, self.theta_max = p0, 0.0, theta_max
-        self.h = EXP_H0 / gamma
-        self.last = None
-
-    def _move(self, s):
-        p, e, G, lam, V = self.last
-        x = self.gamma * s * lam
-        ex = np.exp(-x)
-        # phi1(-x) = (1 - e^-x) / x, and its limit 1 - x/2 near x = 0
-        phi = np.where(x > 1e-8, (1.0 - ex) / np.where(x > 1e-8, x, 1.0),
-                       1.0 - 0.5 * x)
-        ve = V.T @ e
-        return (p - G @ (self.gamma * s * (V @ (phi * ve))), V @ (ex * ve))
-
-    def step(self):
-        kin, p = self.kin, self.p
-        J = kin.jacobian(p)
-        e = kin.output(p) - self.yd
-        G = self.gain(kin, p)
-        M = J @ G
-        # every gain of mobman gives a symmetric J G (I, D, D (D + l^2)^-1)
-        if not np.allclose(M, M.T, rtol=1e-8, atol=1e-10):
-            raise ValueError("the exponential stepper needs a symmetric J G")
-        lam, V = np.linalg.eigh(0.5 * (M + M.T))
-        self.last = (p, e, G, lam, V)
-        tol = EXP_RTOL * np.linalg.norm(e)
-        while True:
-            h = min(self.h, self.theta_max - self.theta)
-            p_new, e_pred = self._move(h)
-            if np.linalg.norm(kin.output(p_new) - self.yd - e_pred) <= tol:
-                break
-            self.h = h * EXP_SHRINK
-            if self.h < EXP_HMIN / self.gamma:
-                raise RuntimeError("exponential stepper: step size underflow")
-        self.h = h * EXP_GROW if h == self.h else self.h
-        self.theta0, self.step_h = self.theta, h
-        self.theta, self.p = self.theta + h, p_new
-        return self.theta, self.p
-
-    def crossing(self, error):
-        s = _bisect(lambda s: error(self._move(s)[0]), 0.0, self.step_h)
-        return self.theta0 + s, self._move(s)[0]
-
-
-def _bisect(below, lo, hi):
-    """Smallest point of [lo, hi] with below(point) True, to bisection
-    accuracy; below(hi) is True."""
+    ``err_lo = error(lo) >= tol > err_hi = error(hi)``. The Illinois
+    variant of regula falsi on ln(||e|| / tol) stops at a point with
+    ||e|| in [tol (1 - CROSSING_RTOL), tol), or after
+    CROSSING_ITERATIONS evaluations at the best point below tol.
+    """
+    f_lo, f_hi = np.log(err_lo / tol), np.log(err_hi / tol)
+    side = 0
     for _ in range(CROSSING_ITERATIONS):
-        mid = 0.5 * (lo + hi)
-        if below(mid):
-            hi = mid
+        if f_hi > -CROSSING_RTOL or hi - lo <= 1e-12 * max(1.0, abs(hi)):
+            break
+        s = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
+        if not lo < s < hi:
+            s = 0.5 * (lo + hi)
+        f = np.log(error(s) / tol)
+        if f < 0.0:
+            hi, f_hi = s, f
+            if side == -1:
+                f_lo *= 0.5      # Illinois: do not let one end stick
+            side = -1
         else:
-            lo = mid
+            lo, f_lo = s, f
+            if side == 1:
+                f_hi *= 0.5
+            side = 1
     return hi
 
 
-_SCIPY = {"RK45": RK45, "RK23": RK23, "DOP853": DOP853}
-#: Integrators of the theta-flow by name.
-METHODS = (*_SCIPY, "euler", "exponential")
+class ScipyStepper(Stepper):
+    """scipy's RK45 (or ``solver = RK23, DOP853``) on the flow.
 
-
-def make_stepper(method, rhs, kin, yd, gain, gamma, p0, theta_max, step,
-                 rtol, atol):
-    """The stepper called `method` for the flow ``rhs(theta, p)``.
-
-    `gain(kin, p)` is G(p); only the exponential stepper uses it (and
-    needs the flow to be exactly -gamma G e, without a null-space term).
+    Options: ``rtol``, ``atol``, tolerances on p.
     """
-    if method in _SCIPY:
-        return _Scipy(_SCIPY[method], rhs, p0, theta_max, rtol, atol)
-    if method == "euler":
-        return _Euler(rhs, p0, theta_max, step)
-    return _Exponential(kin, yd, gain, gamma, p0, theta_max)
+
+    solver = RK45
+    options = {"rtol": FLOW_RTOL, "atol": FLOW_ATOL}
+
+    def __init__(self, flow, theta_max, p0, rtol=FLOW_RTOL, atol=FLOW_ATOL):
+        super().__init__(flow, theta_max, p0)
+        rtol, atol = check_positive(rtol, "rtol"), check_positive(atol, "atol")
+        self._ode = None
+        self._args = (rtol, atol)
+
+    def _step_impl(self):
+        if self._ode is None:    # its first call evaluates the flow at p0
+            self._ode = self.solver(self.flow.rhs, 0.0, self.p,
+                                    self.theta_max, rtol=self._args[0],
+                                    atol=self._args[1])
+        ode = self._ode
+        msg = ode.step()
+        if ode.status == "failed":
+            raise FlowStop(STEP_FLOOR, f": the integrator failed: {msg}")
+        if ode.t < self.theta_max:
+            self._floor(ode.t - ode.t_old)
+        self.theta_old, self.theta, self.p = ode.t_old, ode.t, ode.y.copy()
+        self.point = self.flow.at(self.p)
+
+    def crossing(self, tol):
+        sol = self._ode.dense_output()
+        s = search_crossing(
+            lambda th: np.linalg.norm(self.flow.error(sol(th))),
+            self.theta_old, self.theta, self.err_old, self.point.err, tol)
+        return s, sol(s)
+
+
+class Euler(Stepper):
+    """Fixed steps of length ``step`` (option), explicit Euler.
+
+    Forward Euler on the error equation de/dtheta = -gamma J G e is stable
+    while h gamma |lambda|_max(J G) < 2; each step checks it and keeps
+    ``instability`` (with the largest stable step) when it is not.
+    """
+
+    options = {"step": 0.1}
+
+    def __init__(self, flow, theta_max, p0, step=0.1):
+        super().__init__(flow, theta_max, p0)
+        self.h = check_positive(step, "step")
+        self._ratio = 0.0
+
+    def _step_impl(self):
+        pt = self.point
+        h = min(self.h, self.theta_max - self.theta)
+        M = pt.J @ pt.G
+        lam = float(np.abs(np.linalg.eigvals(M)).max())
+        ratio = h * self.flow.gamma * lam
+        if ratio > EULER_LIMIT and ratio > self._ratio:
+            self._ratio = ratio
+            self.instability = (
+                f"h gamma lambda_max(J G) = {ratio:.3g} > {EULER_LIMIT:g} at "
+                f"theta = {self.theta:.4g}; steps below "
+                f"{EULER_LIMIT / (self.flow.gamma * lam):.3g} are stable there")
+        self.theta_old = self.theta
+        p = self.p + h * pt.velocity
+        self.point = self.flow.at(p)
+        self.theta, self.p = self.theta + h, self.point.p
+
+
+class Exponential(Stepper):
+    """Adaptive exponential Euler with the Jacobian frozen over a step.
+
+    With J, G and the move nu frozen at p, the task error of the
+    linearised flow obeys de/dtheta = -gamma M e + J nu, M = J G, exactly
+    solved over a step h by
+
+        e(h) = E e + h phi1 J nu,
+        p(h) = p + h (-gamma G phi1 e + nu),    E = expm(-gamma h M),
+
+    phi1 = integral_0^1 expm(-gamma h M s) ds (from the eigenvalues of M
+    when the gain says J G is symmetric, else from one matrix exponential).
+    A step is accepted when the true error at p(h) is within ``EXP_RTOL``
+    ||e|| of e(h); the step then grows by ``EXP_GROW``, and a rejected step
+    shrinks by ``EXP_SHRINK``. This removes the stiffness of the adjoint
+    flow (M = D has a wide spread of eigenvalues), which an explicit
+    Runge-Kutta method pays for with tiny steps.
+
+    A trial point that the previous steps predict to be accepted is
+    integrated with its sensitivities at once, so an accepted point costs
+    one integration; a doubtful one is first integrated state-only.
+    """
+
+    def __init__(self, flow, theta_max, p0):
+        super().__init__(flow, theta_max, p0)
+        self.h = EXP_H0 / flow.gamma
+        self._ratio, self._h_last = 0.0, 1.0   # deviation / allowed, and h,
+        # at the last accepted step
+
+    def _prepare(self):
+        pt = self.point
+        M = pt.J @ pt.G
+        nu = pt.move
+        self._frozen = (pt, M, nu, None if nu is None else pt.J @ nu)
+        if self.flow.gain.symmetric:
+            lam, V = np.linalg.eigh(0.5 * (M + M.T))
+            self._eig = (lam, V, V.T @ pt.e)
+        else:
+            self._eig = None
+
+    def _move(self, s):
+        """(p(s), predicted e(s)) of the frozen linear flow."""
+        pt, M, nu, Jnu = self._frozen
+        g = self.flow.gamma
+        if self._eig is not None:
+            lam, V, ve = self._eig
+            x = g * s * lam
+            ex = np.exp(-x)
+            # phi1(-x) = (1 - e^-x) / x, and its limit 1 - x/2 near x = 0
+            small = x <= 1e-8
+            phi = np.where(small, 1.0 - 0.5 * x,
+                           -np.expm1(-x) / np.where(small, 1.0, x))
+            p = pt.p - g * s * (pt.G @ (V @ (phi * ve)))
+            e = V @ (ex * ve)
+            if nu is not None:
+                p = p + s * nu
+                e = e + s * (V @ (phi * (V.T @ Jnu)))
+            return p, e
+        r = M.shape[0]
+        # expm of [[-g s M, I], [0, 0]] holds E and s-free phi1 (times 1)
+        big = np.zeros((2 * r, 2 * r))
+        big[:r, :r], big[:r, r:] = -g * s * M, np.eye(r)
+        F = expm(big)
+        E, phi = F[:r, :r], F[:r, r:]
+        p = pt.p - g * s * (pt.G @ (phi @ pt.e))
+        e = E @ pt.e
+        if nu is not None:
+            p, e = p + s * nu, e + s * (phi @ Jnu)
+        return p, e
+
+    def _step_impl(self):
+        flow = self.flow
+        self._prepare()
+        tol = EXP_RTOL * self.point.err
+        while True:
+            h = min(self.h, self.theta_max - self.theta)
+            self._floor(h)
+            p_new, e_pred = self._move(h)
+            # trust the trial when the deviation, growing like h^2, should
+            # stay well inside the tolerance
+            if self._ratio and self._ratio * (h / self._h_last) ** 2 < 0.5:
+                trial = flow.at(p_new)
+                dev = np.linalg.norm(trial.e - e_pred)
+            else:
+                trial = None
+                dev = np.linalg.norm(flow.error(p_new) - e_pred)
+            if dev <= tol:
+                break
+            self.h = h * EXP_SHRINK
+        full = h == self.h
+        self._ratio, self._h_last = (dev / tol if tol > 0 else 0.0), h
+        self.h = h * EXP_GROW if full else self.h
+        self.theta_old, self.step_h = self.theta, h
+        self.point = trial if trial is not None else flow.at(p_new)
+        self.theta, self.p = self.theta + h, self.point.p
+
+    def crossing(self, tol):
+        s = search_crossing(
+            lambda s: np.linalg.norm(self.flow.error(self._move(s)[0])),
+            0.0, self.step_h, self.err_old, self.point.err, tol)
+        return self.theta_old + s, self._move(s)[0]
+
+
+class _RK23(ScipyStepper):
+    solver = RK23
+
+
+class _DOP853(ScipyStepper):
+    solver = DOP853
+
+
+#: Integrators of the theta-flow by name.
+METHODS = {"RK45": ScipyStepper, "RK23": _RK23, "DOP853": _DOP853,
+           "euler": Euler, "exponential": Exponential}
