@@ -2,8 +2,16 @@
 
 import numpy as np
 
-__all__ = ["SingularConfigurationError", "check_vector", "check_positive",
-           "check_choice"]
+__all__ = ["SingularConfigurationError", "CacheWarning", "check_vector",
+           "check_positive", "check_choice"]
+
+
+class CacheWarning(UserWarning):
+    """A cached kernel or table could not be used or written.
+
+    The cache is treated as a miss (the result is recomputed) or, when it
+    cannot be written, the computed result is returned unsaved.
+    """
 
 
 class SingularConfigurationError(ArithmeticError):

@@ -4,7 +4,17 @@ This file is not imported for its functions: :func:`mobman.kernel.rk4_for`
 copies its text into a small module per platform, next to an import of the
 platform's ``fields`` function, so that numba compiles one kernel per model
 and caches it on disk. (numba keys its cache on the source file, so each
-model needs a file of its own.) The name ``fields`` is that global.
+model needs a file of its own.) The name ``fields`` is that global; the
+header also fixes the model's sizes ``N_`` (posture) and ``M_`` (controls).
+The number of basis functions, ``nb = lam.shape[1]``, is a run-time size,
+so one compiled kernel serves every number of harmonics.
+
+The state kernels are compiled eagerly for one signature, :data:`STATE_SIG`
+(read-only arrays accept writable ones, and ``'A'`` layouts accept any
+strides of ``c``, ``q0`` and ``lam``; the basis samples ``phi`` are
+C-contiguous), so that loading or compiling
+happens when the kernel module is imported, where :mod:`mobman.kernel` can
+catch a broken cache, and a read-only ``q0`` needs no second compilation.
 
 The kernel integrates, on a uniform grid of `steps` RK4 steps over [0, T],
 
@@ -25,36 +35,16 @@ import numpy as np
 
 # MOBMAN-KERNEL-START
 
-
-@numba.njit(cache=CACHE)
-def rk4(c, q0, lam, phi, h, Y0, forced, store):
-    """Integrate q and Y with RK4; returns (q at the grid, Y at T or grid).
-
-    c : platform parameters; q0 : (n,); lam : (m, nb) coefficients;
-    phi : (2 steps + 1, nb) basis at grid points and half steps; h : step;
-    Y0 : (n, ncol); forced : add B phi_j (ncol = m nb); store : keep Y at
-    every grid point (shape (steps + 1, n, ncol)) instead of only at T.
-    """
-    return _rk4(c, q0, lam, phi, h, Y0, forced, store, Y0.shape[1])
-
-
-@numba.njit(cache=CACHE)
-def rk4_states(c, q0, lam, phi, h):
-    """The posture at the grid points, shape (steps + 1, n)."""
-    return _rk4(c, q0, lam, phi, h, np.zeros((N_, 0)), False, False, 0)[0]
-
-
-@numba.njit(cache=CACHE)
-def rk4_sensitivities(c, q0, lam, phi, h):
-    """(q at the grid, dq(T)/dlam of shape (n, m nb))."""
-    traj, Ys = _rk4(c, q0, lam, phi, h, np.zeros((N_, M_ * NB_)), True,
-                    False, M_ * NB_)
-    return traj, Ys[0]
+_VEC = numba.types.Array(numba.float64, 1, "A", readonly=True)
+_MAT = numba.types.Array(numba.float64, 2, "A", readonly=True)
+_GRID = numba.types.Array(numba.float64, 2, "C", readonly=True)
+#: Signature of rk4_states and rk4_sensitivities: (c, q0, lam, phi, h).
+STATE_SIG = (_VEC, _VEC, _MAT, _GRID, numba.float64)
 
 
 @numba.njit(inline="always")
 def _rk4(c, q0, lam, phi, h, Y0, forced, store, ncol):
-    n, m, nb = N_, M_, NB_
+    n, m, nb = N_, M_, lam.shape[1]
     steps = (phi.shape[0] - 1) // 2
     traj = np.empty((steps + 1, n))
     Ys = np.empty((steps + 1 if store else 1, n, ncol))
@@ -122,3 +112,30 @@ def _rk4(c, q0, lam, phi, h, Y0, forced, store, ncol):
     if not store:
         Ys[0] = Y
     return traj, Ys
+
+
+@numba.njit(cache=CACHE)
+def rk4(c, q0, lam, phi, h, Y0, forced, store):
+    """Integrate q and Y with RK4; returns (q at the grid, Y at T or grid).
+
+    c : platform parameters; q0 : (n,); lam : (m, nb) coefficients;
+    phi : (2 steps + 1, nb) basis at grid points and half steps; h : step;
+    Y0 : (n, ncol); forced : add B phi_j (ncol = m nb); store : keep Y at
+    every grid point (shape (steps + 1, n, ncol)) instead of only at T.
+    """
+    return _rk4(c, q0, lam, phi, h, Y0, forced, store, Y0.shape[1])
+
+
+@numba.njit([STATE_SIG], cache=CACHE)
+def rk4_states(c, q0, lam, phi, h):
+    """The posture at the grid points, shape (steps + 1, n)."""
+    return _rk4(c, q0, lam, phi, h, np.zeros((N_, 0)), False, False, 0)[0]
+
+
+@numba.njit([STATE_SIG], cache=CACHE)
+def rk4_sensitivities(c, q0, lam, phi, h):
+    """(q at the grid, dq(T)/dlam of shape (n, m nb))."""
+    ncol = M_ * lam.shape[1]
+    traj, Ys = _rk4(c, q0, lam, phi, h, np.zeros((N_, ncol)), True, False,
+                    ncol)
+    return traj, Ys[0]

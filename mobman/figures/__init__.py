@@ -2,8 +2,8 @@
 
 Every function returns a :class:`matplotlib.figure.Figure` (not attached to
 pyplot) and leaves showing or saving it to the caller; :func:`save` writes
-PNG and PDF atomically. The notebooks and ``python -m mobman reproduce``
-call the same functions. In a notebook, ``%matplotlib inline`` makes a
+PNG and PDF atomically, with fixed metadata (see :mod:`mobman.io`). The
+notebooks and ``python -m mobman reproduce`` call the same functions. In a notebook, ``%matplotlib inline`` makes a
 returned Figure display as an image.
 
 =====================  ==================================================
@@ -19,7 +19,7 @@ module                 figures
 
 from ._base import (BODY_HALF_WIDTH, COLOURS, DRAWN_LENGTH, LABELS,
                     PATH_MARGIN, PATH_MIN_SPAN, STYLES, atomic_write,
-                    draw_robot, save, save_all)
+                    draw_robot, save, save_all, save_figure)
 from .beyond import OUTCOMES, animation, atlas_figure, damping_figure
 from .paper_figures import (CAPTIONS, convergence_figure, paper_figures,
                             paths_figure, robot_figure)
@@ -27,7 +27,8 @@ from .sections import (basis_figure, dexterity_figure, harmonics_figure,
                        lyapunov_figure, motions_figure, steps_figure)
 
 __all__ = ["draw_robot", "robot_figure", "paths_figure", "convergence_figure",
-           "paper_figures", "save", "save_all", "atomic_write", "CAPTIONS",
+           "paper_figures", "save", "save_all", "save_figure", "atomic_write",
+           "CAPTIONS",
            "atlas_figure", "animation", "damping_figure", "OUTCOMES",
            "basis_figure", "motions_figure", "steps_figure",
            "harmonics_figure", "dexterity_figure", "lyapunov_figure"]

@@ -1,12 +1,12 @@
 """Shared pieces of the figures: styles, axes, the robot drawing, saving."""
 
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Polygon
+
+from ..io import atomic_write, save_figure  # noqa: F401 (re-exported)
 
 #: Algorithm names as printed in legends.
 LABELS = {"pinv": "Jacobian pseudoinverse (15)",
@@ -82,30 +82,12 @@ def draw_robot(ax, kin, p, index=0, colour="k", alpha=1.0):
     ax.plot(*y[:2], "o", color=colour, ms=5, alpha=alpha)
 
 
-def atomic_write(path, write):
-    """Call ``write(tmp_path)`` and move the result onto `path`."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.",
-                               suffix=path.suffix)
-    os.close(fd)
-    try:
-        write(tmp)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)   # mkstemp makes it private
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-    return path
-
-
 def save(fig, name, outdir, formats=("png", "pdf"), dpi=150):
-    """Write `fig` as ``outdir/name.<format>``; returns the paths."""
-    return [atomic_write(Path(outdir) / f"{name}.{fmt}",
-                         lambda tmp, fmt=fmt: fig.savefig(tmp, format=fmt,
-                                                          dpi=dpi))
+    """Write `fig` as ``outdir/name.<format>``; returns the paths.
+
+    Atomic and byte-reproducible: see :func:`mobman.io.save_figure`.
+    """
+    return [save_figure(fig, Path(outdir) / f"{name}.{fmt}", fmt, dpi)
             for fmt in formats]
 
 
