@@ -21,7 +21,7 @@ import re
 import secrets
 from pathlib import Path
 
-__all__ = ["atomic_write", "write_bytes", "save_figure", "sweep_temporary",
+__all__ = ["atomic_write", "write_bytes", "check_writable", "save_figure", "sweep_temporary",
            "TEMP_PATTERN", "FIXED_METADATA"]
 
 #: Names of mobman's temporary files; group 1 is the writer's process id.
@@ -101,6 +101,22 @@ def atomic_write(path, write):
         if tmp.exists():
             tmp.unlink()
     return path
+
+
+def check_writable(folder):
+    """Create `folder` if needed and check that a file can be written in it.
+
+    Writes and removes a temporary file (named as :func:`atomic_write`
+    names them) after sweeping the leftovers of dead processes; raises the
+    ``OSError`` of a folder that cannot be created or written.
+    """
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    sweep_temporary(folder)
+    probe = folder / f".probe.mobman-{os.getpid()}-{secrets.token_hex(4)}.tmp"
+    os.close(os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600))
+    probe.unlink()
+    return folder
 
 
 def write_bytes(path, data):
