@@ -10,57 +10,134 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 LOCK   := environment/requirements.lock
 # What `make lock` resolves; the lock is the frozen result of installing exactly this.
-LOCK_SPEC := setuptools==80.9.0 jupyter-book==1.0.4 numpy scipy matplotlib pandas numba nbval pytest tqdm dask[distributed]
+LOCK_SPEC := setuptools==80.9.0 jupyter-book==1.0.4 numpy scipy matplotlib pandas numba \
+             nbval pytest pytest-xdist tqdm dask[distributed] threadpoolctl playwright \
+             casadi==3.8.2 ompl==2.0.1
+# Installer: uv when it is on PATH (seconds), else pip (a minute or two); `make UV= venv` forces pip.
+UV ?= $(shell command -v uv 2>/dev/null)
+# Notebooks executed at once (make notebooks, make book) and pytest workers (make test).
+JOBS ?= 2
 
-BOOK_OUT   := book/_build/html
-FIGURE_DIR := $(abspath $(BOOK_OUT)/figures)
-NOTEBOOKS  := $(wildcard notebooks/*.ipynb)
+# MathJax 3 for the offline book: an npm registry package, checked against its pinned hash.
+MATHJAX_VERSION   := 3.2.2
+MATHJAX_INTEGRITY := sha512-Bt+SSVU8eBG27zChVewOicYs7Xsdt40qm4+UpHyX7k0/O9NliPc+x77k1/FEsPsjKPZGJvtRZM1vO+geW0OhGw==
+MATHJAX_TGZ := $(VENV)/share/mobman/mathjax-$(MATHJAX_VERSION).tgz
+
+# Everything a build or a test writes goes under book/_build (git-ignored).
+BUILD      := book/_build
+BOOK_OUT   := $(BUILD)/html
+EXTRA      := $(BUILD)/extra
+FIGURE_DIR := $(abspath $(EXTRA)/figures)
+NB_CACHE   := $(abspath $(BUILD)/.jupyter_cache)
+TIMINGS    := $(BUILD)/timings
+NOTEBOOKS  := $(sort $(wildcard notebooks/*.ipynb))
+VERSION     = $(shell sed -nE 's/^version = "(.*)"/\1/p' pyproject.toml)
+RERUN_TGZ   = $(EXTRA)/mobman-rerun-$(VERSION).tar.gz
+export MOBMAN_ATLAS_WRITE_DIR := $(abspath $(BUILD)/atlas)
 # Notebook kernels: drop any inherited MPLBACKEND (Agg would suppress inline figures and
 # break nbval's stored outputs) and make the venv's "python3" kernelspec win over user ones.
-KERNEL_ENV := env -u MPLBACKEND JUPYTER_PATH=$(abspath $(VENV)/share/jupyter)
+KERNEL_ENV := env -u MPLBACKEND JUPYTER_PATH=$(abspath $(VENV)/share/jupyter) \
+              MOBMAN_FIGURE_DIR=$(FIGURE_DIR)
 # The book's source root is the repository root, so notebooks/ is used in place.
 JB_BUILD := $(BIN)/jupyter-book build . --config book/_config.yml --toc book/_toc.yml \
             --path-output book --all -W -n
-NBVAL := $(BIN)/python -m pytest --nbval --nbval-current-env \
+NBVAL := $(BIN)/python -m pytest --nbval --nbval-current-env -p no:cacheprovider \
          --nbval-sanitize-with environment/nbval-sanitize.cfg --nbval-cell-timeout=600
+XDIST = $(if $(filter-out 0 1,$(JOBS)),-n $(JOBS))
+# `time_step NAME command...`: run it, append "NAME seconds" to $(TIMINGS)
+time_step = mkdir -p $(BUILD); t0=$$(date +%s.%N); $(2); \
+            echo "$(1) $$(awk "BEGIN{print $$(date +%s.%N) - $$t0}")" >> $(TIMINGS)
 
-.PHONY: help venv .venv test book notebooks reproduce bench lock clean distclean
+.PHONY: help venv .venv test unit nbval book check-book check-portability notebooks \
+        atlas-cache reproduce bench timings lock rerun-archive clean distclean
 
 help: ## list the targets
 	@echo "make targets:"
-	@grep -E '^[a-z.][a-zA-Z_. -]*:.*## ' $(MAKEFILE_LIST) | sed -E 's/^([^:]*):.*## /  \1\t/' | expand -t 14
+	@grep -E '^[a-z.][a-zA-Z_. -]*:.*## ' $(MAKEFILE_LIST) | sed -E 's/^([^:]*):.*## /  \1\t/' | expand -t 20
 
 # --- environment -----------------------------------------------------------
 $(STAMP): $(LOCK) pyproject.toml
-	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install -r $(LOCK)
-	$(BIN)/python -m pip install --no-deps --no-build-isolation -e .
+	@mkdir -p $(BUILD); t0=$$(date +%s.%N); \
+	if [ -n "$(UV)" ]; then \
+	  test -x $(BIN)/python || "$(UV)" venv --quiet --python "$$(command -v $(PYTHON))" $(VENV); \
+	  VIRTUAL_ENV=$(abspath $(VENV)) "$(UV)" pip install --quiet -r $(LOCK); \
+	  VIRTUAL_ENV=$(abspath $(VENV)) "$(UV)" pip install --quiet --no-deps --no-build-isolation -e .; \
+	else \
+	  test -x $(BIN)/python || $(PYTHON) -m venv $(VENV); \
+	  $(BIN)/python -m pip install --quiet -r $(LOCK); \
+	  $(BIN)/python -m pip install --quiet --no-deps --no-build-isolation -e .; \
+	fi; \
+	echo "install $$(awk "BEGIN{print $$(date +%s.%N) - $$t0}")" >> $(TIMINGS)
 	touch $@
 
-venv .venv: $(STAMP) ## create/refresh .venv from the lock (plus mobman, editable)
+$(MATHJAX_TGZ):
+	@command -v npm >/dev/null || { echo "MathJax: npm is needed once to fetch mathjax@$(MATHJAX_VERSION) (apt-get install npm)"; exit 1; }
+	mkdir -p $(@D)
+	tmp=$$(mktemp -d); (cd $$tmp && npm pack --silent mathjax@$(MATHJAX_VERSION) >/dev/null); \
+	sum="sha512-$$(openssl dgst -sha512 -binary $$tmp/mathjax-$(MATHJAX_VERSION).tgz | base64 -w0)"; \
+	if [ "$$sum" != "$(MATHJAX_INTEGRITY)" ]; then echo "MathJax: hash mismatch ($$sum)"; rm -rf $$tmp; exit 1; fi; \
+	mv $$tmp/mathjax-$(MATHJAX_VERSION).tgz $@; rm -rf $$tmp
+
+# MathJax's es5 components, served from the book's _static/mathjax (book/_config.yml).
+$(BUILD)/static/mathjax/es5/tex-mml-chtml.js: $(MATHJAX_TGZ)
+	rm -rf $(BUILD)/static/mathjax; mkdir -p $(BUILD)/static/mathjax
+	tar -xzf $< -C $(BUILD)/static/mathjax --strip-components=1 package/es5 package/LICENSE
+	touch $@
+
+venv .venv: $(STAMP) $(MATHJAX_TGZ) ## create/refresh .venv from the lock (plus mobman, editable, and MathJax)
 
 lock: ## re-resolve and rewrite environment/requirements.lock from a temporary venv
 	environment/make_lock.sh $(PYTHON) $(LOCK) $(LOCK_SPEC)
 
 # --- checks ----------------------------------------------------------------
-test: $(STAMP) ## unit tests, then notebooks against their stored outputs (nbval)
-	MPLBACKEND=Agg $(BIN)/python -m pytest tests
+test: unit nbval ## unit tests, then notebooks against their stored outputs (nbval)
+
+unit: $(STAMP) ## unit tests only
+	@$(call time_step,unit-tests,MPLBACKEND=Agg $(BIN)/python -m pytest $(XDIST) -p no:cacheprovider tests)
+
+nbval: $(STAMP) ## every notebook's stored outputs against a fresh run (kept for the book)
 ifneq ($(NOTEBOOKS),)
-	$(KERNEL_ENV) MOBMAN_FIGURE_DIR=$(abspath figures) $(NBVAL) $(NOTEBOOKS)
+	$(BIN)/python notebooks/execute.py --cache $(NB_CACHE)
+	@$(call time_step,compile,$(BIN)/python book/timings.py --warm)
+	@$(call time_step,nbval,$(KERNEL_ENV) MOBMAN_NB_CACHE=$(NB_CACHE) $(NBVAL) $(XDIST) $(if $(XDIST),--dist loadfile) $(or $(NB),$(NOTEBOOKS)))
 else
 	@echo "no notebooks in notebooks/: nbval step skipped"
 endif
 
-book/cite.md: CITATION.cff book/make_cite_page.py | $(STAMP)
+check-portability: $(STAMP) ## nbval under 1 and 2 BLAS threads and other OpenBLAS kernels
+	environment/check_portability.sh $(or $(NB),$(NOTEBOOKS))
+
+book/cite.md: CITATION.cff pyproject.toml book/make_cite_page.py FORCE | $(STAMP)
 	$(BIN)/python book/make_cite_page.py CITATION.cff $@
 
-book: $(STAMP) book/cite.md ## execute the notebooks and build the HTML book in book/_build/html
-	mkdir -p $(FIGURE_DIR)
-	$(KERNEL_ENV) MOBMAN_FIGURE_DIR=$(FIGURE_DIR) $(JB_BUILD)
+rerun-archive: $(STAMP) ## the source archive offered on the book's "Rerun this book" page
+	$(BIN)/python book/make_rerun_archive.py --out $(EXTRA)
+
+book: $(STAMP) book/cite.md $(BUILD)/static/mathjax/es5/tex-mml-chtml.js ## execute the notebooks (2 at a time) and build the HTML book
+	mkdir -p $(FIGURE_DIR) $(BUILD)/static
+	$(BIN)/python -m mobman.provenance --json $(EXTRA)/provenance.json --markdown $(BUILD)/build-record.md
+	$(BIN)/python book/make_rerun_archive.py --out $(EXTRA)
+	@$(call time_step,compile,$(BIN)/python book/timings.py --warm)
+	@$(call time_step,execute,$(KERNEL_ENV) $(BIN)/python notebooks/execute.py -j $(JOBS) --cache $(NB_CACHE) $(NOTEBOOKS))
+	@$(call time_step,sphinx,$(KERNEL_ENV) $(JB_BUILD))
+	$(BIN)/python book/offline.py $(BOOK_OUT)
 	@echo "book: $(BOOK_OUT)/index.html"
 
+check-book: $(STAMP) ## open every page of the built book in headless Chromium, offline
+	@$(call time_step,check-book,$(BIN)/python book/check_book.py $(BOOK_OUT) --screenshots $(BUILD)/screenshots)
+
 notebooks: $(STAMP) ## re-execute notebooks in place (NB=notebooks/07_simulations.ipynb for one)
-	$(KERNEL_ENV) $(BIN)/python notebooks/execute.py $(or $(NB),$(NOTEBOOKS))
+	$(KERNEL_ENV) $(BIN)/python notebooks/execute.py -j $(JOBS) $(or $(NB),$(NOTEBOOKS))
+
+atlas-cache: $(STAMP) ## recompute missing or stale atlas tables INTO notebooks/atlas_cache (tracked)
+	rm -rf $(BUILD)/atlas-refresh
+	$(KERNEL_ENV) env -u MOBMAN_ATLAS_WRITE_DIR $(BIN)/python notebooks/execute.py -j $(JOBS) \
+	  --cache $(BUILD)/atlas-refresh $(or $(NB),$(NOTEBOOKS))
+	rm -rf $(BUILD)/atlas-refresh
+	git status --short notebooks/atlas_cache 2>/dev/null || true
+
+timings: ## breakdown of the last runs' seconds: install, numba compile, execution, Sphinx
+	$(BIN)/python book/timings.py $(TIMINGS) $(NB_CACHE)
 
 # --- runs ------------------------------------------------------------------
 reproduce: $(STAMP) ## regenerate the paper's figures into figures/
@@ -77,3 +154,4 @@ clean: ## remove build outputs and caches (keeps .venv)
 
 distclean: clean ## clean, and remove .venv
 	rm -rf $(VENV)
+FORCE:

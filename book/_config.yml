@@ -18,14 +18,20 @@ exclude_patterns:
   - "*.egg-info"
   - book/_build
   - book/AUTHORING.md
+  - book/_static
   - environment
   - figures
   - mobman
   - tests
   - README.md
 
+# `make book` executes the notebooks first, two at a time, into this jupyter-cache
+# (notebooks/execute.py), and `make test` stores nbval's fresh run there too
+# (notebooks/conftest.py); the cache is emptied whenever the library, the lock or
+# the atlas tables change.  A notebook the cache lacks is executed here.
 execute:
-  execute_notebooks: force   # every build re-runs every notebook
+  execute_notebooks: cache
+  cache: book/_build/.jupyter_cache
   allow_errors: false        # an exception in a cell fails the build
   timeout: 600               # seconds per cell
 
@@ -39,7 +45,11 @@ parse:
 bibtex_bibfiles:
   - book/references.bib
 
-# No launch/repository/edit buttons: they would need a public URL.
+# No launch/repository/edit buttons, no Thebe/Binder: they would need a public URL
+# and the network.  The download button of every notebook also leads to the
+# "Rerun this book" page (book/_static/rerun-link.js).
+repository:
+  url: ""
 launch_buttons:
   notebook_interface: classic
   binderhub_url: ""
@@ -54,10 +64,32 @@ html:
 
 sphinx:
   config:
+    # Jupyter Book's default extensions less sphinx_thebe, whose script and Binder
+    # configuration every page would otherwise carry (no Thebe here: offline book).
+    extensions:
+      - sphinx_togglebutton
+      - sphinx_copybutton
+      - myst_nb
+      - jupyter_book
+      - sphinx_comments
+      - sphinx_external_toc
+      - sphinx.ext.intersphinx
+      - sphinx_design
+      - sphinx_book_theme
+      - sphinxcontrib.bibtex
     numfig: true
     math_numfig: true
     math_eqref_format: "({number})"
-    # MathJax is loaded by the reader's browser from this URL (Sphinx's default,
-    # pinned to MathJax 3 here); the build itself downloads nothing.
-    mathjax_path: https://cdn.jsdelivr.net/npm/mathjax@3/es5/tex-mml-chtml.js
+    # MathJax 3 is served from the book itself (_static/mathjax), so the book reads
+    # offline: `make book` unpacks the npm package mathjax@3.2.2 (fetched once by
+    # `make venv`, hash-checked) into book/_build/static/mathjax.
+    mathjax_path: mathjax/es5/tex-mml-chtml.js
+    html_static_path: [book/_static, book/_build/static]
+    html_js_files: [rerun-link.js]
+    # a mode the theme knows from the first visit (else it logs a console error)
+    html_context:
+      default_mode: light
+    # figures/ (PNG, PDF written by the notebooks), provenance.json and the source
+    # archive, copied to the root of the HTML output
+    html_extra_path: [book/_build/extra]
     bibtex_reference_style: author_year

@@ -21,5 +21,7 @@ parts:
       - file: book/reproduction
   - caption: About
     chapters:
+      - file: book/build
+      - file: book/rerun
       - file: book/cite
       - file: book/references

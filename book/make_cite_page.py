@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import re
+import subprocess
 import sys
 import unicodedata
 from pathlib import Path
@@ -102,19 +103,65 @@ def reference_bibtex(ref: dict) -> str:
     return _bibtex(kind, _key(ref, year), fields)
 
 
-def render(cff: dict) -> str:
+def build_commit(root: Path = ROOT) -> tuple[str | None, bool]:
+    """(commit, dirty) of the sources being built: git, else an archive's SOURCE_COMMIT."""
+    try:
+        run = dict(cwd=root, capture_output=True, text=True, check=True, timeout=20)
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], **run).stdout.strip()
+        status = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
+                                **run).stdout.strip()
+        return commit, bool(status)
+    except (OSError, subprocess.SubprocessError):
+        stamp = root / "SOURCE_COMMIT"
+        words = stamp.read_text(encoding="utf-8").split() if stamp.is_file() else []
+        return (words[0], "dirty" in words[1:]) if words else (None, False)
+
+
+def build_bibtex(cff: dict, commit: str, dirty: bool, built: _dt.date) -> str:
+    """The software entry for one build: the release's fields plus its commit."""
+    entry = software_bibtex(cff)
+    note = f"Built on {built.isoformat()} from git commit {commit}"
+    if dirty:
+        note += " with uncommitted changes"
+    head, _, _ = entry.rpartition("\n}")
+    return head + f"\n  note    = {{{note}}},\n}}"
+
+
+def render(cff: dict, commit: str | None = None, dirty: bool = False,
+           built: _dt.date | None = None) -> str:
+    version = cff.get("version", "?")
+    released = cff.get("date-released")
+    built = built or _dt.datetime.now(_dt.timezone.utc).date()
     out = [
         "<!-- Generated from CITATION.cff by book/make_cite_page.py; do not edit. -->",
         "",
         "# How to cite",
         "",
-        f"If you use **{cff['title']}** (version {cff.get('version', '?')}), please cite the software:",
+        f"This book was built from **{cff['title']} version {version}**"
+        + (f" (released {released})" if released else "")
+        + f" on {built.isoformat()}"
+        + (f", git commit `{commit}`" if commit else "")
+        + (" with uncommitted changes" if dirty else "") + ".",
+        "",
+        "If you use the software, please cite it:",
         "",
         "```bibtex",
         software_bibtex(cff),
         "```",
         "",
     ]
+    if commit:
+        out += [
+            "A version number names a release; numbers in this book may also depend on "
+            "commits between releases. To cite exactly the build you are reading, "
+            "give its commit (the {ref}`build record <build-record>` also lists the "
+            "package versions and the machine):",
+            "",
+            "```bibtex",
+            build_bibtex(cff, commit, dirty, built),
+            "```",
+            "",
+        ]
     refs = cff.get("references") or []
     if refs:
         out += [
@@ -137,7 +184,8 @@ def main(argv: list[str]) -> int:
     src = Path(argv[1]) if len(argv) > 1 else ROOT / "CITATION.cff"
     dst = Path(argv[2]) if len(argv) > 2 else ROOT / "book" / "cite.md"
     cff = yaml.safe_load(src.read_text(encoding="utf-8"))
-    dst.write_text(render(cff), encoding="utf-8")
+    commit, dirty = build_commit()
+    dst.write_text(render(cff, commit, dirty), encoding="utf-8")
     print(f"wrote {dst}")
     return 0
 

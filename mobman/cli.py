@@ -42,6 +42,7 @@ def reproduce(out, formats):
     from matplotlib import rcParams
 
     from . import figures, paper
+    from .provenance import write_provenance
     rcParams["svg.hashsalt"] = "mobman"
     table, results = paper.run_all()
     figs = figures.paper_figures(results)
@@ -51,6 +52,7 @@ def reproduce(out, formats):
     written.append(figures.atomic_write(
         Path(out) / "results.csv",
         lambda tmp: table.to_csv(tmp, index=False, float_format="%.6g")))
+    written.append(write_provenance(out))  # beside results.csv: commit, versions, BLAS
     return table, written
 
 

@@ -1,5 +1,6 @@
 """python -m mobman: reproduce, run, bench and its errors."""
 
+import json
 import subprocess
 import sys
 
@@ -18,7 +19,8 @@ def test_reproduce_writes_figures_and_table(tmp_path):
     assert res.returncode == 0, res.stderr
     names = sorted(f.name for f in out.iterdir())
     assert names == sorted([f"fig{n}.{ext}" for n in range(2, 8)
-                            for ext in ("png", "pdf")] + ["results.csv"])
+                            for ext in ("png", "pdf")] + ["provenance.json", "results.csv"])
+    assert json.loads((out / "provenance.json").read_text())["lock_sha256"]
     for f in out.iterdir():
         assert f.stat().st_size > 0
         assert not f.name.startswith(".")

@@ -1,0 +1,168 @@
+"""Open every page of the built book in a real browser, offline, and check what it shows.
+
+Usage: python book/check_book.py book/_build/html [--screenshots DIR] [--chromium PATH]
+(``make check-book``).
+
+Debian's Chromium, driven headless by playwright, opens each HTML page over
+``file://`` with every request that is not ``file:``, ``data:`` or ``blob:``
+aborted (and host names resolving nowhere).  For each page it checks that
+
+- no request left the machine (every attempt is listed);
+- MathJax typeset every math span (each ``.math`` element holds a
+  ``mjx-container``), and no raw ``\\(``, ``\\[`` or ``$$`` is left in the text a
+  reader sees (code blocks excepted);
+- every ``<img>`` loaded (``naturalWidth > 0``);
+- the console shows no error and no script raised;
+
+and saves a full-page screenshot under ``--screenshots`` for a person to look at.
+Exit status 1 on any failure, or if Chromium is missing (with the line that
+installs it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import sys
+import time
+from pathlib import Path
+
+INSTALL_HINT = "install it with: apt-get update && apt-get install -y chromium"
+CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                 "--disable-background-networking", "--disable-component-update",
+                 "--disable-sync", "--disable-default-apps", "--disable-extensions",
+                 "--host-resolver-rules=MAP * ~NOTFOUND, EXCLUDE localhost"]
+LOCAL_SCHEMES = ("file:", "data:", "blob:", "about:")
+SKIP_DIRS = {"_static", "_sources", "_downloads", "_images", "figures", ".doctrees"}
+
+# Run in the page after load: wait for MathJax, then report what a reader sees.
+INSPECT = """async () => {
+  const out = {mathjax: typeof window.MathJax !== "undefined", math: 0, untypeset: [],
+               raw: [], images: 0, broken: []};
+  if (out.mathjax && MathJax.startup && MathJax.startup.promise) {
+    await MathJax.startup.promise;
+  }
+  const spans = document.querySelectorAll(".math");
+  out.math = spans.length;
+  spans.forEach(el => {
+    if (!el.querySelector("mjx-container")) out.untypeset.push(el.textContent.slice(0, 80));
+  });
+  const walker = document.createTreeWalker(document.body, NodeFilter.SHOW_TEXT, {
+    acceptNode: n => n.parentElement.closest("pre, code, script, style, textarea, mjx-container, .highlight")
+                     ? NodeFilter.FILTER_REJECT : NodeFilter.FILTER_ACCEPT});
+  for (let n = walker.nextNode(); n; n = walker.nextNode()) {
+    const t = n.textContent;
+    if (t.includes("\\\\(") || t.includes("\\\\[") || t.includes("$$")) out.raw.push(t.trim().slice(0, 80));
+  }
+  const imgs = Array.from(document.images);
+  imgs.forEach(img => { img.loading = "eager"; });
+  await Promise.all(imgs.map(img => img.complete ? null : new Promise(ok => {
+    img.addEventListener("load", ok); img.addEventListener("error", ok); setTimeout(ok, 5000);
+  })));
+  out.images = imgs.length;
+  imgs.forEach(img => { if (!(img.complete && img.naturalWidth > 0))
+    out.broken.push(img.getAttribute("src").slice(0, 100)); });
+  return out;
+}"""
+
+
+def find_chromium(given: str | None) -> str | None:
+    for candidate in (given, os.environ.get("CHROMIUM"), "/usr/bin/chromium",
+                      shutil.which("chromium"), shutil.which("chromium-browser")):
+        if candidate and Path(candidate).is_file() and os.access(candidate, os.X_OK):
+            return candidate
+    return None
+
+
+def is_redirect(path: Path) -> bool:
+    """A stub page that only forwards the browser (the book's index.html)."""
+    head = path.read_text(encoding="utf-8", errors="replace")[:2000].lower()
+    return 'http-equiv="refresh"' in head and "<article" not in head
+
+
+def pages_of(root: Path) -> list[Path]:
+    return sorted(p for p in root.rglob("*.html")
+                  if not SKIP_DIRS.intersection(p.relative_to(root).parts[:-1])
+                  and not is_redirect(p))
+
+
+def check_page(context, root: Path, page_path: Path, shots: Path | None) -> dict:
+    """Open one page; return its findings (lists of problems and counts)."""
+    page = context.new_page()
+    left, console = [], []
+    page.on("request", lambda r: None if r.url.startswith(LOCAL_SCHEMES) else left.append(r.url))
+    page.on("console", lambda m: console.append(m.text) if m.type == "error" else None)
+    page.on("pageerror", lambda e: console.append(f"uncaught: {e}"))
+    page.goto(page_path.resolve().as_uri(), wait_until="load", timeout=60_000)
+    found = page.evaluate(INSPECT)
+    page.wait_for_timeout(200)  # late console messages (fonts, deferred scripts)
+    if shots is not None:
+        name = str(page_path.relative_to(root)).replace(os.sep, "__").removesuffix(".html")
+        page.screenshot(path=str(shots / f"{name}.png"), full_page=True)
+    page.close()
+    found.update(requests=left, console=console)
+    return found
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="check_book.py", description=__doc__.splitlines()[0])
+    ap.add_argument("html", type=Path, help="the built book, e.g. book/_build/html")
+    ap.add_argument("--screenshots", type=Path, help="folder for one PNG per page")
+    ap.add_argument("--chromium", help="Chromium executable (default: /usr/bin/chromium)")
+    args = ap.parse_args(argv)
+    chromium = find_chromium(args.chromium)
+    if chromium is None:
+        print(f"check-book: Chromium not found; {INSTALL_HINT}", file=sys.stderr)
+        return 1
+    pages = pages_of(args.html)
+    if not pages:
+        print(f"check-book: no HTML pages under {args.html}; run `make book` first",
+              file=sys.stderr)
+        return 1
+    try:
+        from playwright.sync_api import sync_playwright
+    except ImportError:
+        print("check-book: playwright is missing from .venv; run `make venv`", file=sys.stderr)
+        return 1
+    if args.screenshots:
+        shutil.rmtree(args.screenshots, ignore_errors=True)
+        args.screenshots.mkdir(parents=True)
+    t0 = time.perf_counter()
+    problems, totals = [], {"math": 0, "images": 0}
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=chromium, headless=True,
+                                     args=CHROMIUM_ARGS)
+        context = browser.new_context(viewport={"width": 1280, "height": 900},
+                                      device_scale_factor=1, service_workers="block")
+        context.route("**/*", lambda route: route.continue_()
+                      if route.request.url.startswith(LOCAL_SCHEMES) else route.abort())
+        for path in pages:
+            rel = path.relative_to(args.html)
+            try:
+                f = check_page(context, args.html, path, args.screenshots)
+            except Exception as exc:  # noqa: BLE001 - a page that cannot load is a failure
+                problems.append(f"{rel}: could not be checked: {exc}")
+                continue
+            totals["math"] += f["math"]
+            totals["images"] += f["images"]
+            if f["math"] and not f["mathjax"]:
+                problems.append(f"{rel}: {f['math']} math spans but MathJax did not load")
+            problems += [f"{rel}: request left the machine: {u}" for u in f["requests"]]
+            problems += [f"{rel}: math not typeset: {t!r}" for t in f["untypeset"]]
+            problems += [f"{rel}: raw TeX in the text: {t!r}" for t in f["raw"]]
+            problems += [f"{rel}: image did not load: {s}" for s in f["broken"]]
+            problems += [f"{rel}: console error: {m}" for m in f["console"]]
+        browser.close()
+    print(f"check-book: {len(pages)} pages, {totals['math']} math spans, "
+          f"{totals['images']} images, {len(problems)} problems "
+          f"({time.perf_counter() - t0:.1f} s, Chromium {chromium})")
+    if args.screenshots:
+        print(f"check-book: screenshots in {args.screenshots}/")
+    for line in problems:
+        print(f"  {line}", file=sys.stderr)
+    return 1 if problems else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
