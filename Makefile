@@ -29,6 +29,8 @@ BOOK_OUT   := $(BUILD)/html
 EXTRA      := $(BUILD)/extra
 FIGURE_DIR := $(abspath $(EXTRA)/figures)
 NB_CACHE   := $(abspath $(BUILD)/.jupyter_cache)
+# where nbval stores its fresh run for the book (empty: nowhere; check-portability)
+NBVAL_CACHE ?= $(NB_CACHE)
 TIMINGS    := $(BUILD)/timings
 NOTEBOOKS  := $(sort $(wildcard notebooks/*.ipynb))
 VERSION     = $(shell sed -nE 's/^version = "(.*)"/\1/p' pyproject.toml)
@@ -99,7 +101,7 @@ nbval: $(STAMP) ## every notebook's stored outputs against a fresh run (kept for
 ifneq ($(NOTEBOOKS),)
 	$(BIN)/python notebooks/execute.py --cache $(NB_CACHE)
 	@$(call time_step,compile,$(BIN)/python book/timings.py --warm)
-	@$(call time_step,nbval,$(KERNEL_ENV) MOBMAN_NB_CACHE=$(NB_CACHE) $(NBVAL) $(XDIST) $(if $(XDIST),--dist loadfile) $(or $(NB),$(NOTEBOOKS)))
+	@$(call time_step,nbval,$(KERNEL_ENV) MOBMAN_NB_CACHE=$(NBVAL_CACHE) $(NBVAL) $(XDIST) $(if $(XDIST),--dist loadfile) $(or $(NB),$(NOTEBOOKS)))
 else
 	@echo "no notebooks in notebooks/: nbval step skipped"
 endif

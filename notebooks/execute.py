@@ -63,7 +63,8 @@ def open_cache(path, root=ROOT):
     stamp = path / FINGERPRINT_FILE
     want = fingerprint(root)
     if not stamp.exists() or stamp.read_text().strip() != want:
-        cache.clear_cache()
+        cache.clear_cache()  # removes the folder
+        path.mkdir(parents=True, exist_ok=True)
         cache = get_cache(str(path))
         stamp.write_text(want + "\n")
     return cache

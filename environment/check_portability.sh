@@ -1,0 +1,51 @@
+#!/usr/bin/env bash
+# `make check-portability`: run the nbval suite under conditions that move the last
+# bits of floating-point results, so that the stored outputs are shown to hold on
+# other machines: one and two BLAS threads, and other OpenBLAS kernels than the one
+# this CPU picks.  Each condition is checked first with threadpoolctl (an OpenBLAS
+# that ignores OPENBLAS_CORETYPE would make a condition a no-op: it is then an error).
+# Usage: environment/check_portability.sh [NOTEBOOK.ipynb ...]  (default: all)
+set -uo pipefail
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
+py=.venv/bin/python
+notebooks=("$@")
+[ ${#notebooks[@]} -gt 0 ] || notebooks=(notebooks/*.ipynb)
+# conditions: "label|environment"; kernels this x86-64 CPU can run, older than its own
+conditions=(
+  "1 BLAS thread|OPENBLAS_NUM_THREADS=1"
+  "2 BLAS threads|OPENBLAS_NUM_THREADS=2"
+  "kernel Haswell|OPENBLAS_CORETYPE=Haswell"
+  "kernel Sandybridge|OPENBLAS_CORETYPE=Sandybridge"
+  "kernel Nehalem|OPENBLAS_CORETYPE=Nehalem"
+  "kernel Prescott|OPENBLAS_CORETYPE=Prescott"
+)
+[ "$(uname -m)" = x86_64 ] || conditions=("${conditions[@]:0:2}")
+summary=() failed=0
+mkdir -p book/_build
+for cond in "${conditions[@]}"; do
+  label=${cond%%|*} envs=${cond#*|}
+  blas=$(env $envs $py -c "
+import numpy, scipy.linalg, threadpoolctl
+print(sorted({(i['architecture'], i['num_threads']) for i in threadpoolctl.threadpool_info() if i['user_api'] == 'blas'}))")
+  echo "== $label ($envs): BLAS (kernel, threads) = $blas"
+  case $envs in
+    OPENBLAS_CORETYPE=*) want=${envs#OPENBLAS_CORETYPE=}
+      [ "$want" = Prescott ] && want=Katmai   # OpenBLAS names its Prescott kernel Katmai
+      if [[ $blas != *"'$want'"* ]]; then
+        echo "   OpenBLAS did not switch to $want: condition not checked"; failed=1
+        summary+=("$label: NOT APPLIED ($blas)"); continue
+      fi ;;
+  esac
+  t0=$SECONDS
+  if env $envs make --no-print-directory nbval NB="${notebooks[*]}" \
+       NBVAL_CACHE= JOBS=2 > "book/_build/portability-${label// /_}.log" 2>&1; then
+    summary+=("$label: passed ($((SECONDS - t0)) s)")
+  else
+    failed=1
+    summary+=("$label: FAILED ($((SECONDS - t0)) s), see book/_build/portability-${label// /_}.log")
+    grep -E "^(FAILED|notebooks/.*make notebooks)" "book/_build/portability-${label// /_}.log" | sed 's/^/   /'
+  fi
+done
+echo "check-portability: nbval on ${#notebooks[@]} notebooks"
+printf '  %s\n' "${summary[@]}"
+exit $failed
