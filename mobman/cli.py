@@ -71,6 +71,7 @@ def check_out(out):
 def reproduce(out, formats):
     """Compute the nine runs, then write figures and results.csv."""
     from . import figures, io, paper
+    from .provenance import write_provenance
     out = check_out(out)
     table, results = paper.run_all()
     figs = figures.paper_figures(results)
@@ -80,7 +81,7 @@ def reproduce(out, formats):
     written.append(io.write_bytes(
         out / "results.csv",
         table.to_csv(index=False, float_format="%.6g", lineterminator="\n")))
-    # provenance (infra): the write_provenance(out) call goes here
+    written.append(write_provenance(out))  # beside results.csv: commit, versions, BLAS
     return table, written
 
 
