@@ -1,0 +1,77 @@
+"""mobman.report: the analysis behind the notebooks and the report."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from mobman import paper, report
+
+
+def test_log_slope_of_an_exact_exponential():
+    theta = np.linspace(0.0, 5.0, 11)
+    hist = pd.DataFrame({"theta": theta, "error": 3.0 * np.exp(-0.7 * theta)})
+    assert report.log_slope(hist) == pytest.approx(-0.7, abs=1e-12)
+
+
+@pytest.mark.parametrize("rows", [0, 1])
+def test_log_slope_needs_two_points(rows):
+    hist = pd.DataFrame({"theta": np.arange(rows, dtype=float),
+                         "error": np.ones(rows)})
+    with pytest.raises(ValueError, match="two points"):
+        report.log_slope(hist)
+
+
+@pytest.mark.parametrize("start", list(paper.START_POINTS))
+def test_polar_posture_is_the_paper_start(start):
+    radius, angle = paper.START_POINTS[start]
+    np.testing.assert_allclose(report.polar_posture(radius, angle),
+                               paper.start_posture(start), atol=1e-15)
+
+
+def test_run_table_labels_both_dexterities():
+    results = {("P", a): paper.run("P", a) for a in paper.ALGORITHMS}
+    t = report.run_table(results)
+    assert list(t.algorithm) == list(paper.ALGORITHMS)
+    ext = t.set_index("algorithm").min_dexterity_extended
+    # the extended Jacobian is far closer to singular than J (19)
+    assert ext["extended"] < 1e-3 < t.min_dexterity_J.min()
+    assert np.isnan(ext["pinv"]) and np.isnan(ext["adjoint"])
+    assert report.failing(t) == "none"
+
+
+def test_failing_names_the_stalled_run():
+    t = pd.DataFrame({"start": ["P", "Q"], "algorithm": ["pinv", "adjoint"],
+                      "converged": [True, False]})
+    assert report.failing(t) == "Q adjoint"
+
+
+def test_lambda_max_bounds_the_adjoint_rate():
+    r = paper.run("R", "adjoint")
+    lam = report.lambda_max(r)
+    p0 = paper.initial_configuration()
+    assert lam >= np.linalg.eigvalsh(r.kin.dexterity_matrix(p0))[-1]
+    # explicit Euler at h = 0.1 is beyond its stability bound on this run
+    assert 0.1 * paper.GAMMA * lam > report.STABILITY_LIMIT
+
+
+def test_euler_table_shape_and_the_unstable_step():
+    t = report.euler_table(steps=(0.1,), q04_values=(0.0,))
+    assert len(t) == 2 * 9
+    euler = t[t.integration == "Euler h=0.1"].set_index(["start", "algorithm"])
+    rk = t[t.integration == "RK45"].set_index(["start", "algorithm"])
+    assert rk.h_gamma_lmax.isna().all() and not euler.h_gamma_lmax.isna().any()
+    assert not euler.converged["R", "adjoint"] and rk.converged["R", "adjoint"]
+    assert euler.converged["P", "pinv"]
+
+
+def test_reading_effects_of_q04_include_pi_over_3():
+    t = report.reading_effects(names=("q04",))
+    assert t.ours.sum() == 1 and t[t.ours].reading.iloc[0] == paper.Q04
+    assert np.isclose(t.reading, np.pi / 3).any()
+    assert t[t.ours].failing.iloc[0] == "Q adjoint"
+    assert (t.converged >= 8).all()
+
+
+def test_reading_effects_rejects_an_unknown_value():
+    with pytest.raises(KeyError):
+        report.reading_effects(names=("x04",))
