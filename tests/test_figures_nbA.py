@@ -44,7 +44,8 @@ def test_motions_figure_paths_and_targets(kin):
     for ax in fig.axes:
         (a, b), (c, d) = ax.get_xlim(), ax.get_ylim()
         assert b - a == pytest.approx(d - c) and b - a >= figures.PATH_MIN_SPAN
-    assert len(fig.legends[0].get_texts()) == 3
+    # two paths, the robot at t = 0 and at t = T, and the goal
+    assert len(fig.legends[0].get_texts()) == 5
 
 
 def test_steps_figure_reference_slope():
@@ -64,3 +65,24 @@ def test_harmonics_figure():
     np.testing.assert_allclose(left.get_lines()[0].get_ydata(), [1.0, 1.2, 1.3])
     np.testing.assert_allclose(left.get_lines()[1].get_ydata(), [1.5, 1.5])
     assert right.get_yscale() == "log"
+
+
+def test_paths_figure_shows_both_paths_the_height_and_whole_cars():
+    res = paper.run("Q", "extended")
+    fig = figures.paths_figure(res)
+    plane, side = fig.axes
+    labels = [line.get_label() for line in plane.lines]
+    assert "platform path $(q_1, q_2)$" in labels
+    assert "end-effector path $(y_1, y_2)$" in labels
+    assert any(label.startswith("planned motion at t = T") for label in labels)
+    # the height of the plan runs from the initial 1.85 to y_d's height
+    height = side.lines[0].get_ydata()
+    assert height[0] == pytest.approx(paper.X02 + paper.L3 * np.sin(paper.X03))
+    assert abs(height[-1] - paper.YD[2]) < paper.TOL
+    # no clipping: every corner of the drawn cars lies inside the window
+    (a, b), (c, d) = plane.get_xlim(), plane.get_ylim()
+    for patch in plane.patches:
+        xy = patch.get_xy()
+        assert np.all((a <= xy[:, 0]) & (xy[:, 0] <= b) & (c <= xy[:, 1]) & (xy[:, 1] <= d))
+    assert "unit" in plane.get_xlabel() and "unit" in plane.get_ylabel()
+    assert fig.get_figwidth() * fig.dpi >= 1000

@@ -20,10 +20,15 @@ DRAWN_LENGTH = 0.8
 PATH_MARGIN, PATH_MIN_SPAN = 1.0, 4.0
 #: Half width of the drawn car body, in units of the car length.
 BODY_HALF_WIDTH = 0.25
+#: Resolution of every figure: 200 dpi makes the narrowest (5.5 in) at
+#: least 1000 px wide, crisp on high-DPI screens.
+DPI = 200
+#: Axis labels of the plane, with the unit (the car's wheel base is 1).
+XLABEL, YLABEL = "$x$ (length unit: wheel base = 1)", "$y$ (length unit)"
 
 
 def _new(ncols=1, width=5.5, height=4.5):
-    fig = Figure(figsize=(width * ncols, height), layout="constrained")
+    fig = Figure(figsize=(width * ncols, height), layout="constrained", dpi=DPI)
     axes = [fig.add_subplot(1, ncols, i + 1) for i in range(ncols)]
     return fig, axes
 
@@ -52,13 +57,14 @@ def _history_figure(results, values, ylabel, title, logy):
     return fig
 
 
-def draw_robot(ax, kin, p, index=0, colour="k", alpha=1.0):
+def draw_robot(ax, kin, p, index=0, colour="k", alpha=1.0, label=None):
     """Draw the robot, seen from above, at grid point `index` of [0, T].
 
     The platform is the car's body (from the rear axle, the posture
     point, to the front axle) with its steered front wheel, when the
     platform has a steering angle; the arm is drawn as its projection from
-    the posture point to the end effector.
+    the posture point to the end effector. `label` names the drawing in
+    a legend.
     """
     traj = kin.trajectory(p).iloc[index]
     pl, arm = kin.robot.platform, kin.robot.arm
@@ -78,7 +84,8 @@ def draw_robot(ax, kin, p, index=0, colour="k", alpha=1.0):
         front = base + length * head
         ax.plot(*np.array([front - 0.2 * wheel, front + 0.2 * wheel]).T,
                 color=colour, lw=3, alpha=alpha, solid_capstyle="butt")
-    ax.plot(*np.array([base, y[:2]]).T, color=colour, lw=2, alpha=alpha)
+    ax.plot(*np.array([base, y[:2]]).T, color=colour, lw=2, alpha=alpha,
+            label=label)
     ax.plot(*y[:2], "o", color=colour, ms=5, alpha=alpha)
 
 

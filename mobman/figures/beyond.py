@@ -3,7 +3,9 @@
 import numpy as np
 from matplotlib.figure import Figure
 
-from ._base import _new, draw_robot
+from ..paper import START_POINTS
+
+from ._base import DPI, _new, draw_robot
 from .paper_figures import paths_figure
 
 #: Outcome classes of an atlas map: status -> (label, colour).
@@ -18,7 +20,8 @@ def atlas_figure(table, value="status", heading=None, title=None):
     coordinates about the goal at the origin, coloured by `value`: ``"status"`` (the outcome),
     ``"theta"`` (theta needed, converged runs only; log scale) or a
     numeric column such as ``"dexterity_min"`` (log scale) or ``"njev"``.
-    All maps share one colour scale.
+    All maps share one colour scale. The paper's start points P, Q, R are
+    marked (white circles).
 
     Parameters
     ----------
@@ -38,7 +41,7 @@ def atlas_figure(table, value="status", heading=None, title=None):
     heading = table.heading.iloc[0] if heading is None else heading
     part = table[np.isclose(table.heading, heading)]
     algs = list(dict.fromkeys(part.algorithm))
-    fig = Figure(figsize=(3.6 * len(algs), 4.2), layout="constrained")
+    fig = Figure(figsize=(3.3 * len(algs), 4.2), layout="constrained", dpi=DPI)
     axes = [fig.add_subplot(1, len(algs), i + 1, projection="polar")
             for i in range(len(algs))]
     vals = part[value] if value != "theta" else part.theta[part.converged]
@@ -66,7 +69,13 @@ def atlas_figure(table, value="status", heading=None, title=None):
                              shading="nearest", **kw)
         ax.set_title(alg)
         ax.set_rlabel_position(100)
-        ax.tick_params(labelsize="x-small")
+        ax.set_rticks([2, 4, 6, 8])
+        ax.tick_params(labelsize=10)
+        for name, (radius, angle) in START_POINTS.items():   # the paper's
+            ax.plot(angle, radius, "o", ms=6, mfc="white", mec="k", mew=1.2)
+            ax.annotate(name, (angle, radius), xytext=(5, 5),
+                        textcoords="offset points", fontsize=11,
+                        fontweight="bold", color="k")
     if value == "status":
         from matplotlib.patches import Patch
         fig.legend(handles=[Patch(color=c, label=l) for l, c in OUTCOMES.values()],

@@ -3,7 +3,8 @@ integration, truncation, and quantities along a run."""
 
 import numpy as np
 
-from ._base import (DRAWN_LENGTH, PATH_MIN_SPAN, _history_figure, _new,
+from ._base import (DRAWN_LENGTH, PATH_MIN_SPAN, XLABEL, YLABEL,
+                    _history_figure, _new,
                     _square_window, draw_robot)
 
 def basis_figure(basis, samples=401):
@@ -63,8 +64,8 @@ def motions_figure(cases, yd=None, min_span=PATH_MIN_SPAN):
                 label="platform $(q_1, q_2)$")
         ax.plot(traj[yx], traj[yy], "--", color="C3",
                 label="end effector $(y_1, y_2)$")
-        draw_robot(ax, kin, p, 0, colour="0.55")
-        draw_robot(ax, kin, p, -1)
+        draw_robot(ax, kin, p, 0, colour="0.55", label="robot at t = 0")
+        draw_robot(ax, kin, p, -1, label="robot at t = T")
         pts = [traj[[qx, qy]].to_numpy(), traj[[yx, yy]].to_numpy()]
         pl = kin.robot.platform
         length = pl.params[0] if pl.params.size else DRAWN_LENGTH
@@ -77,7 +78,7 @@ def motions_figure(cases, yd=None, min_span=PATH_MIN_SPAN):
             ax.plot(*target[:2], "x", color="C3", ms=10, mew=2, label="$y_d$")
             pts.append(target[None, :2])
         _square_window(ax, np.vstack(pts), min_span=min_span)
-        ax.set(xlabel="$x$", ylabel="$y$", title=title)
+        ax.set(xlabel=XLABEL, ylabel=YLABEL, title=title)
     handles = max((ax.get_legend_handles_labels() for ax in axes),
                   key=lambda hl: len(hl[1]))
     fig.legend(*handles, loc="outside lower center",
