@@ -15,6 +15,8 @@ function                    what
 :func:`reading_effects`     outcome over the readings of the unreadable
                             values of the scan
 :func:`failing`             which runs of a table did not converge
+:func:`outcome`             a run's outcome with reproducible digits only
+:func:`robust_table`        a run table printed the same way
 ==========================  ===============================================
 """
 
@@ -26,7 +28,8 @@ from . import paper
 from .algorithms import plan
 from .kinematics import EndogenousKinematics
 
-__all__ = ["log_slope", "polar_posture", "run_table", "lambda_max",
+__all__ = ["log_slope", "polar_posture", "run_table", "lambda_max", "outcome",
+           "robust_table", "NEAR_SINGULAR",
            "euler_table", "reading_effects", "failing", "READINGS",
            "STABILITY_LIMIT"]
 
@@ -191,3 +194,47 @@ def reading_effects(names=tuple(READINGS)):
                          "theta_shift": float(shift.max()) if ok.any()
                          else np.nan})
     return pd.DataFrame(rows)
+
+
+#: Below this dexterity (12) a stalled run is near a singular configuration
+#: (the threshold of :func:`mobman.plan`'s messages).
+NEAR_SINGULAR = 1e-3
+
+
+def outcome(result, digits=3):
+    """A run's outcome in words, with only the digits any machine repeats.
+
+    A converged run ends at a well-conditioned theta, printed with
+    `digits` decimals. A run that stalls near a singular configuration
+    stops where a stall test fires on a nearly frozen flow: its theta,
+    dexterity and Jacobian count move with the last bits of the
+    arithmetic, so only coarse values and a bound are given.
+    """
+    if result.success:
+        return f"converged at theta = {result.theta:.{digits}f}"
+    dex = float(result.history.dexterity.iloc[-1])
+    near = (f"dexterity < {NEAR_SINGULAR:g}" if dex < NEAR_SINGULAR
+            else f"dexterity {dex:.1f}")
+    return (f"did not converge (status {result.status}): ||e|| = "
+            f"{result.error:.1f} at theta ~ {result.theta:.0f}, {near}")
+
+
+def robust_table(table):
+    """A run table (:func:`run_table` or :func:`paper.run_all`) as text
+    columns that carry only reproducible digits (see :func:`outcome`)."""
+    out = table.copy()
+    ok = table.converged.astype(bool)
+    dcol = "min_dexterity_J" if "min_dexterity_J" in table else "min_dexterity"
+    out["theta_final"] = [f"{t:.4f}" if c else f"~{t:.0f} (stalled)"
+                          for t, c in zip(table.theta_final, ok)]
+    out["error_final"] = [f"{e:.2e}" if c else f"{e:.1f}"
+                          for e, c in zip(table.error_final, ok)]
+    out["evaluations"] = [str(n) if c else "(varies)"
+                          for n, c in zip(table.evaluations, ok)]
+    out[dcol] = [f"{d:.3f}" if d >= NEAR_SINGULAR else f"< {NEAR_SINGULAR:g}"
+                 for d in table[dcol]]
+    if "min_dexterity_extended" in table:
+        out["min_dexterity_extended"] = [
+            "" if np.isnan(d) else f"{d:.1e}" for d in
+            table.min_dexterity_extended]
+    return out

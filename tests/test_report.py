@@ -75,3 +75,19 @@ def test_reading_effects_of_q04_include_pi_over_3():
 def test_reading_effects_rejects_an_unknown_value():
     with pytest.raises(KeyError):
         report.reading_effects(names=("x04",))
+
+
+def test_outcome_of_a_stall_keeps_only_coarse_digits():
+    stall = paper.run("Q", "adjoint")
+    text = report.outcome(stall)
+    assert text.startswith("did not converge (status 3)")
+    assert f"theta ~ {stall.theta:.0f}" in text and "dexterity < 0.001" in text
+    assert report.outcome(paper.run("P", "pinv")).startswith("converged at theta = 6.389")
+
+
+def test_robust_table_hides_the_chaotic_columns_of_stalled_runs():
+    results = {(s, "adjoint"): paper.run(s, "adjoint") for s in ("P", "Q")}
+    t = report.robust_table(report.run_table(results)).set_index("start")
+    assert t.evaluations["Q"] == "(varies)" and t.evaluations["P"].isdigit()
+    assert t.theta_final["Q"].endswith("(stalled)")
+    assert t.min_dexterity_J["Q"] == "< 0.001"
