@@ -60,4 +60,5 @@ sphinx:
     # MathJax is loaded by the reader's browser from this URL (Sphinx's default,
     # pinned to MathJax 3 here); the build itself downloads nothing.
     mathjax_path: https://cdn.jsdelivr.net/npm/mathjax@3/es5/tex-mml-chtml.js
-    bibtex_reference_style: author_year
+    # in-text citations carry the same labels as the reference list, e.g. [TJ02]
+    bibtex_reference_style: label

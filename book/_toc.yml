@@ -3,6 +3,7 @@ format: jb-book
 root: book/intro
 parts:
   - caption: The paper, section by section
+    numbered: true
     chapters:
       - file: notebooks/01_endogenous_configuration
       - file: notebooks/02_variational_system
@@ -12,6 +13,7 @@ parts:
       - file: notebooks/06_adjoint_jacobian
       - file: notebooks/07_simulations
   - caption: Beyond the paper
+    numbered: true
     chapters:
       - file: notebooks/08_convergence_atlas
       - file: notebooks/09_robust_variants_and_peers
@@ -19,6 +21,7 @@ parts:
   - caption: Reproduction
     chapters:
       - file: book/reproduction
+      - file: book/gallery
   - caption: About
     chapters:
       - file: book/cite

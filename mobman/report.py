@@ -199,6 +199,10 @@ def reading_effects(names=tuple(READINGS)):
 #: Below this dexterity (12) a stalled run is near a singular configuration
 #: (the threshold of :func:`mobman.plan`'s messages).
 NEAR_SINGULAR = 1e-3
+#: The bound :func:`outcome` prints for the final dexterity of a stall: a
+#: decade above NEAR_SINGULAR, so that a dexterity near 1e-3 does not print
+#: differently on different machines.
+STALL_BOUND = 1e-2
 
 
 def outcome(result, digits=3):
@@ -213,7 +217,7 @@ def outcome(result, digits=3):
     if result.success:
         return f"converged at theta = {result.theta:.{digits}f}"
     dex = float(result.history.dexterity.iloc[-1])
-    near = (f"dexterity < {NEAR_SINGULAR:g}" if dex < NEAR_SINGULAR
+    near = (f"dexterity < {STALL_BOUND:g}" if dex < STALL_BOUND
             else f"dexterity {dex:.1f}")
     return (f"did not converge (status {result.status}): ||e|| = "
             f"{result.error:.1f} at theta ~ {result.theta:.0f}, {near}")

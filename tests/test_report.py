@@ -81,7 +81,7 @@ def test_outcome_of_a_stall_keeps_only_coarse_digits():
     stall = paper.run("Q", "adjoint")
     text = report.outcome(stall)
     assert text.startswith("did not converge (status 3)")
-    assert f"theta ~ {stall.theta:.0f}" in text and "dexterity < 0.001" in text
+    assert f"theta ~ {stall.theta:.0f}" in text and "dexterity < 0.01" in text
     assert report.outcome(paper.run("P", "pinv")).startswith("converged at theta = 6.389")
 
 
