@@ -92,4 +92,5 @@ sphinx:
     # figures/ (PNG, PDF written by the notebooks), provenance.json and the source
     # archive, copied to the root of the HTML output
     html_extra_path: [book/_build/extra]
-    bibtex_reference_style: author_year
+    # in-text citations carry the same labels as the reference list, e.g. [TJ02]
+    bibtex_reference_style: label
