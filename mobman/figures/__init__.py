@@ -23,6 +23,7 @@ from ._base import (BODY_HALF_WIDTH, COLOURS, DRAWN_LENGTH, LABELS,
 from .beyond import OUTCOMES, animation, atlas_figure, damping_figure
 from .paper_figures import (CAPTIONS, convergence_figure, paper_figures,
                             paths_figure, robot_figure)
+from .peers import peer_motions_figure, success_maps_figure  # noqa: F401
 from .sections import (basis_figure, dexterity_figure, harmonics_figure,
                        lyapunov_figure, motions_figure, steps_figure)
 

@@ -1,0 +1,297 @@
+"""CasADi and IPOPT on the paper's problem (4), as a CasADi user writes it.
+
+Two transcriptions of the reaching task ||k(q(T), x) - y_d|| <= tol for the
+car with the RTR arm of eq. (31):
+
+* **coefficient space** (:func:`coefficient_solver`): the decision variable
+  is the paper's p of (2), 13 numbers: Fourier coefficients of the controls
+  (:class:`mobman.controls.FourierBasis`) and the joints. The platform is
+  integrated by the same fixed-step RK4 as mobman's kernel (the same
+  ``DEFAULT_STEPS`` grid, the controls sampled at the nodes and half steps)
+  written in CasADi symbols, so K(p) is the same function as
+  :meth:`mobman.EndogenousKinematics.output` up to round-off. IPOPT
+  minimises the energy ||p||^2 of (2) (``"min_energy"``) or the change
+  ||p - p0||^2 (``"min_change"``) under the reaching constraint.
+* **direct multiple shooting** (:func:`multiple_shooting_solver`):
+  piecewise-constant controls on N intervals, the posture at each interval
+  end a variable, continuity as constraints, the same RK4 grid inside the
+  intervals; IPOPT minimises the integral of |u|^2 plus |x|^2, the norm (2)
+  over a larger control space. This is the least-energy reference.
+
+The symbolic set-up (building the expression graph and IPOPT) is done once
+per solver and timed apart from the solves; the posture q0 (and p0) are
+parameters of the NLP, so one solver serves every start.
+"""
+
+import time
+
+import numpy as np
+
+from .. import paper
+from ..controls import FourierBasis
+from ..errors import check_choice, check_positive, check_vector
+from ..kinematics import DEFAULT_STEPS
+from ._available import require
+
+__all__ = ["OBJECTIVES", "IPOPT_OPTIONS", "TOL_MARGIN", "SHOOTING_INTERVALS",
+           "end_point_function", "coefficient_solver", "multiple_shooting_solver",
+           "path_length",
+           "shooting_path"]
+
+#: Objectives of the coefficient-space NLP: name -> what it minimises.
+OBJECTIVES = {"min_energy": "||p||^2, the energy of (2)",
+              "min_change": "||p - p0||^2, the change from the start"}
+#: IPOPT options (quiet, exact Hessian, tight constraint satisfaction).
+IPOPT_OPTIONS = {"print_level": 0, "tol": 1e-10, "constr_viol_tol": 1e-12,
+                 "max_iter": 500, "sb": "yes"}
+#: The constraint is ||e|| <= TOL_MARGIN * tol, so that a solution on its
+#: boundary also passes the flows' strict test ||e|| < tol.
+TOL_MARGIN = 0.999
+#: Intervals of the multiple-shooting transcription (RK4 steps per
+#: interval: DEFAULT_STEPS / SHOOTING_INTERVALS).
+SHOOTING_INTERVALS = 20
+
+
+def _car(ca, q, u, length):
+    """q' = G(q) u for the kinematic car of eq. (31)."""
+    return ca.vertcat(ca.cos(q[2]) * ca.cos(q[3]) * u[0],
+                      ca.sin(q[2]) * ca.cos(q[3]) * u[0],
+                      ca.sin(q[3]) / length * u[0],
+                      u[1])
+
+
+def _arm(ca, q, x, l2, l3):
+    """The RTR arm's k(q, x) of eq. (31)."""
+    rho = l2 + l3 * ca.cos(x[2])
+    return ca.vertcat(q[0] + rho * ca.cos(q[2] + x[0]),
+                      q[1] + rho * ca.sin(q[2] + x[0]),
+                      x[1] + l3 * ca.sin(x[2]))
+
+
+def _rk4_step(ca, length):
+    """One RK4 step as a CasADi Function (q, u0, u_half, u1, h) -> q+."""
+    q, h = ca.SX.sym("q", 4), ca.SX.sym("h")
+    u0, uh, u1 = ca.SX.sym("u0", 2), ca.SX.sym("uh", 2), ca.SX.sym("u1", 2)
+    k1 = _car(ca, q, u0, length)
+    k2 = _car(ca, q + h / 2 * k1, uh, length)
+    k3 = _car(ca, q + h / 2 * k2, uh, length)
+    k4 = _car(ca, q + h * k3, u1, length)
+    return ca.Function("rk4", [q, u0, uh, u1, h],
+                       [q + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
+
+
+class _Solver:
+    """An IPOPT solver with its parameters; call it per start."""
+
+    def __init__(self, name, nlpsol, lbx, ubx, lbg, ubg, unpack,
+                 setup_seconds):
+        self.name, self._solver = name, nlpsol
+        self._bounds = dict(lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        self._unpack = unpack
+        #: Wall time of the symbolic set-up and IPOPT's construction (s).
+        self.setup_seconds = setup_seconds
+
+    def __call__(self, q0, guess, parameters):
+        """Solve from posture `q0`; a dict of results (see the builders)."""
+        t0 = time.perf_counter()
+        sol = self._solver(x0=guess, p=parameters, **self._bounds)
+        seconds = time.perf_counter() - t0
+        stats = self._solver.stats()
+        out = self._unpack(np.asarray(sol["x"]).ravel())
+        out.update(ipopt_success=bool(stats["success"]),
+                   ipopt_status=str(stats["return_status"]),
+                   iterations=int(stats["iter_count"]),
+                   jacobians=int(stats.get("n_call_nlp_jac_g", 0)),
+                   # integrations: residuals, Jacobians, Hessians
+                   evaluations=int(sum(stats.get(f"n_call_nlp_{k}", 0)
+                                       for k in ("g", "jac_g", "hess_l"))),
+                   seconds=seconds)
+        return out
+
+
+def end_point_function(harmonics=2, steps=DEFAULT_STEPS, l2=paper.L2,
+                       l3=paper.L3):
+    """K(p) of eq. (3) as a CasADi Function ``K(p, q0)`` -> y (3,).
+
+    The controls are the Fourier series (2) of the coefficients in p,
+    sampled at the RK4 nodes and half steps; ``steps`` RK4 steps on
+    [0, 1] (``mapaccum`` over one step), then the RTR arm of (31).
+    """
+    ca = require("casadi")
+    basis = FourierBasis(1.0, harmonics)
+    nb, steps = basis.size, int(check_positive(steps, "steps", integer=True))
+    phi = basis.samples(steps)                       # (2 steps + 1, nb)
+    p, q0 = ca.MX.sym("p", 2 * nb + 3), ca.MX.sym("q0", 4)
+    lam = ca.reshape(p[:2 * nb], nb, 2).T           # (2, nb), row per input
+    u = lam @ ca.DM(phi.T)                          # (2, 2 steps + 1)
+    run = _rk4_step(ca, 1.0).mapaccum("rk4_grid", steps)
+    qs = run(q0, u[:, 0:2 * steps:2], u[:, 1:2 * steps:2],
+             u[:, 2:2 * steps + 1:2], 1.0 / steps)
+    return ca.Function("K", [p, q0], [_arm(ca, qs[:, -1], p[2 * nb:], l2, l3)])
+
+
+def coefficient_solver(objective="min_energy", tol=paper.TOL, harmonics=2,
+                       steps=DEFAULT_STEPS, l2=paper.L2, l3=paper.L3,
+                       yd=paper.YD):
+    """IPOPT on (4) in the coefficients p of (2), one objective.
+
+    Parameters
+    ----------
+    objective : {"min_energy", "min_change"}
+        See :data:`OBJECTIVES`.
+    tol : float
+        Reaching tolerance on ||K(p) - y_d|| (the constraint, times
+        :data:`TOL_MARGIN`).
+    harmonics, steps : int
+        Fourier harmonics per control and RK4 steps on [0, 1], as in
+        :class:`mobman.EndogenousKinematics`.
+    l2, l3, yd :
+        The arm of eq. (31) and the goal.
+
+    Returns
+    -------
+    callable
+        ``solve(q0, p0)`` -> dict with ``p`` (the final coefficients),
+        ``output`` K(p) as CasADi computes it, ``ipopt_success``,
+        ``ipopt_status``, ``iterations`` and ``seconds``; the callable's
+        ``setup_seconds`` is the set-up time.
+    """
+    ca = require("casadi")
+    check_choice(objective, "objective", OBJECTIVES)
+    tol = check_positive(tol, "tol")
+    yd = check_vector(yd, "yd", 3)
+    t0 = time.perf_counter()
+    K = end_point_function(harmonics, steps, l2, l3)
+    n = K.size1_in(0)
+    p, q0, p0 = ca.MX.sym("p", n), ca.MX.sym("q0", 4), ca.MX.sym("p0", n)
+    y = K(p, q0)
+    f = ca.sumsqr(p) if objective == "min_energy" else ca.sumsqr(p - p0)
+    nlp = {"x": p, "p": ca.vertcat(q0, p0), "f": f,
+           "g": ca.sumsqr(y - ca.DM(yd))}
+    solver = ca.nlpsol(f"coefficients_{objective}", "ipopt", nlp,
+                       {"expand": True, "print_time": False,
+                        "ipopt": IPOPT_OPTIONS})
+    output = K
+    setup = time.perf_counter() - t0
+
+    def unpack(x):
+        return {"p": x}
+
+    inner = _Solver(objective, solver, -np.inf, np.inf, -np.inf,
+                    (TOL_MARGIN * tol) ** 2, unpack, setup)
+
+    def solve(q0_value, p0_value):
+        q0_value = check_vector(q0_value, "q0", 4)
+        p0_value = check_vector(p0_value, "p0", n)
+        out = inner(q0_value, p0_value, np.concatenate([q0_value, p0_value]))
+        out["output"] = np.asarray(output(out["p"], q0_value)).ravel()
+        return out
+
+    solve.setup_seconds = setup
+    solve.objective = objective
+    return solve
+
+
+def multiple_shooting_solver(intervals=SHOOTING_INTERVALS, tol=paper.TOL,
+                             steps=DEFAULT_STEPS, l2=paper.L2, l3=paper.L3,
+                             yd=paper.YD):
+    """Direct multiple shooting, piecewise-constant controls, least energy.
+
+    Decision variables: controls U (2, N), postures Q (4, N + 1) at the
+    interval ends, joints x (3). Constraints: Q[:, 0] = q0, RK4 continuity
+    over each interval (``steps / N`` steps, the kernel's grid), and
+    ||k(Q[:, N], x) - y_d|| <= :data:`TOL_MARGIN` tol. Objective: the
+    integral of |u|^2 over [0, 1] plus |x|^2, the squared norm (2).
+
+    Returns
+    -------
+    callable
+        ``solve(q0, p0)`` (p0 gives the initial guess: its constant
+        controls and joints) -> dict with ``controls`` (2, N), ``postures``
+        (N + 1, 4), ``x``, ``energy`` (the integral of |u|^2), ``output``,
+        ``ipopt_success``, ``ipopt_status``, ``iterations``, ``seconds``.
+    """
+    ca = require("casadi")
+    n = int(check_positive(intervals, "intervals", integer=True))
+    steps = int(check_positive(steps, "steps", integer=True))
+    if steps % n:
+        raise ValueError(f"steps ({steps}) must be a multiple of intervals "
+                         f"({n}) so that the RK4 grid is the kernel's")
+    tol = check_positive(tol, "tol")
+    yd = check_vector(yd, "yd", 3)
+    t0 = time.perf_counter()
+    sub, h = steps // n, 1.0 / steps
+    step = _rk4_step(ca, 1.0)
+    q, uk = ca.SX.sym("q", 4), ca.SX.sym("u", 2)
+    qe = q
+    for _ in range(sub):
+        qe = step(qe, uk, uk, uk, h)
+    interval = ca.Function("interval", [q, uk], [qe]).map(n)
+    U, Q, x = ca.MX.sym("U", 2, n), ca.MX.sym("Q", 4, n + 1), ca.MX.sym("x", 3)
+    q0 = ca.MX.sym("q0", 4)
+    defects = interval(Q[:, :n], U) - Q[:, 1:]
+    y = _arm(ca, Q[:, n], x, l2, l3)
+    g = ca.vertcat(Q[:, 0] - q0, ca.vec(defects), ca.sumsqr(y - ca.DM(yd)))
+    z = ca.vertcat(ca.vec(U), ca.vec(Q), x)
+    f = ca.sumsqr(U) / n + ca.sumsqr(x)
+    solver = ca.nlpsol("multiple_shooting", "ipopt",
+                       {"x": z, "p": q0, "f": f, "g": g},
+                       {"expand": True, "print_time": False,
+                        "ipopt": IPOPT_OPTIONS})
+    output = ca.Function("y", [z], [y])
+    simulate = ca.Function("simulate", [q0, U], [interval(q0, U)])
+    setup = time.perf_counter() - t0
+    ng = 4 * (n + 1) + 1
+    ubg = np.zeros(ng)
+    ubg[-1] = (TOL_MARGIN * tol) ** 2
+    lbg = np.zeros(ng)
+    lbg[-1] = -np.inf
+
+    def unpack(zv):
+        Uv = zv[:2 * n].reshape(n, 2).T
+        Qv = zv[2 * n:2 * n + 4 * (n + 1)].reshape(n + 1, 4)
+        return {"controls": Uv, "postures": Qv, "x": zv[-3:],
+                "energy": float(np.sum(Uv ** 2) / n)}
+
+    inner = _Solver("multiple_shooting", solver, -np.inf, np.inf, lbg, ubg,
+                    unpack, setup)
+
+    def solve(q0_value, p0_value):
+        q0_value = check_vector(q0_value, "q0", 4)
+        p0_value = check_vector(p0_value, "p0", 2 * 5 + 3)
+        # the initial guess: p0's constant controls held, simulated, p0's joints
+        U0 = np.repeat(np.array([[p0_value[0]], [p0_value[5]]]), n, axis=1)
+        Q0 = np.asarray(simulate(q0_value, U0))        # (4, n) at the ends
+        Q0 = np.column_stack([q0_value, Q0])
+        guess = np.concatenate([U0.T.ravel(), Q0.T.ravel(), p0_value[-3:]])
+        out = inner(q0_value, guess, q0_value)
+        zv = np.concatenate([out["controls"].T.ravel(),
+                             out["postures"].ravel(), out["x"]])
+        out["output"] = np.asarray(output(zv)).ravel()
+        return out
+
+    solve.setup_seconds = setup
+    solve.intervals = n
+    return solve
+
+
+def shooting_path(q0, controls):
+    """Postures of piecewise-constant `controls` (2, N) on [0, 1].
+
+    Integrated with the kernel's RK4 step; returns (times, postures) with
+    one row per step.
+    """
+    from .ompl import _car_rk4
+    controls = check_vector(controls, "controls", ndim=2)
+    n = controls.shape[1]
+    q = [list(check_vector(q0, "q0", 4))]
+    for k in range(n):
+        _car_rk4(q[-1], tuple(controls[:, k]), 1.0 / n, keep=q)
+    q = np.array(q)
+    return np.linspace(0.0, 1.0, len(q)), q
+
+
+def path_length(q0, controls):
+    """Planar length of the platform's path under piecewise-constant controls."""
+    q = shooting_path(q0, controls)[1]
+    return float(np.sum(np.hypot(*np.diff(q[:, :2], axis=0).T)))

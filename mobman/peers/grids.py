@@ -1,0 +1,118 @@
+"""CasADi/IPOPT and OMPL over a polar grid of starts, through the atlas cache.
+
+Module-level workers for ``run_cached`` (contracts.md item 3: batches on
+any executor, a validated table in a folder), and the functions that call
+them: :func:`casadi_atlas` (the coefficient-space NLP of
+:mod:`mobman.peers.casadi` from every start of a polar grid, beside
+:func:`mobman.atlas.sweep`'s maps) and :func:`ompl_atlas`. A start is the
+paper's: heading q03 and steering q04 = 0, the initial configuration p0.
+"""
+
+import numpy as np
+
+from .. import paper
+from ..errors import check_choice, check_vector
+from ..kinematics import EndogenousKinematics
+from . import casadi as _casadi
+from . import ompl as _ompl
+from ._cache import run_cached
+
+__all__ = ["CASADI_COLUMNS", "OMPL_COLUMNS", "casadi_batch", "ompl_batch",
+           "casadi_atlas", "ompl_atlas", "coefficients"]
+
+_P = [f"p{i}" for i in range(13)]
+#: Columns of :func:`casadi_atlas`'s table (p0..p12: the final coefficients).
+CASADI_COLUMNS = ["radius", "angle", "heading", "algorithm", "x", "y",
+                  "converged", "status", "error", "iterations", "seconds",
+                  "norm_p", *_P]
+_CASADI_DTYPES = {**{c: float for c in CASADI_COLUMNS}, "algorithm": str,
+                  "converged": bool, "status": str, "iterations": int}
+#: Columns of :func:`ompl_atlas`'s table.
+OMPL_COLUMNS = ["radius", "angle", "planner", "x", "y", "converged",
+                "message", "seconds", "error", "energy", "path_length",
+                "duration"]
+_OMPL_DTYPES = {**{c: float for c in OMPL_COLUMNS}, "planner": str,
+                "converged": bool, "message": str}
+
+
+def _posture(radius, angle):
+    return np.array([radius * np.cos(angle), radius * np.sin(angle),
+                     paper.Q03, paper.Q04])
+
+
+def casadi_batch(tasks, settings):
+    """Rows of (radius, angle, objective) tasks: IPOPT from each start.
+
+    ``converged`` is IPOPT's success with ||K(p) - y_d|| < tol checked by
+    mobman's kernel (:meth:`mobman.EndogenousKinematics.output`).
+    """
+    solvers, robot = {}, paper.robot()
+    p0 = paper.initial_configuration()
+    rows = []
+    for radius, angle, objective in tasks:
+        if objective not in solvers:
+            solvers[objective] = _casadi.coefficient_solver(
+                objective, tol=settings["tol"])
+        q0 = _posture(radius, angle)
+        r = solvers[objective](q0, p0)
+        kin = EndogenousKinematics(robot, q0)
+        err = float(np.linalg.norm(kin.output(r["p"]) - paper.YD))
+        rows.append((radius, angle, paper.Q03, objective, q0[0], q0[1],
+                     bool(r["ipopt_success"] and err < settings["tol"]),
+                     r["ipopt_status"], err, r["iterations"], r["seconds"],
+                     float(np.linalg.norm(r["p"])), *map(float, r["p"])))
+    return rows
+
+
+def ompl_batch(tasks, settings):
+    """Rows of (radius, angle, planner) tasks: one OMPL problem each."""
+    rows = []
+    for radius, angle, planner in tasks:
+        q0 = _posture(radius, angle)
+        r = _ompl.plan_ompl(q0, planner, budget=settings["budget"],
+                            seed=settings["seed"], tol=settings["tol"])
+        rows.append((radius, angle, planner, q0[0], q0[1], r["success"],
+                     r["message"], r["seconds"],
+                     *(float(r.get(k, np.nan)) for k in
+                       ("error_final", "energy", "path_length", "duration"))))
+    return rows
+
+
+def casadi_atlas(radii, angles, objectives=("min_energy",), tol=paper.TOL,
+                 executor=None, progress=True, cache_dir=None):
+    """IPOPT (coefficient space) from every start of a polar grid.
+
+    Returns the table of :data:`CASADI_COLUMNS`, one row per (objective,
+    angle, radius), with ``attrs`` as :func:`mobman.atlas.sweep`.
+    """
+    radii, angles = check_vector(radii, "radii"), check_vector(angles, "angles")
+    for o in objectives:
+        check_choice(o, "objective", _casadi.OBJECTIVES)
+    tasks = [(float(r), float(a), o) for o in objectives for a in angles
+             for r in radii]
+    return run_cached(casadi_batch, tasks, {"tol": float(tol)},
+                      CASADI_COLUMNS, _CASADI_DTYPES, name="peers-casadi",
+                      executor=executor, progress=progress,
+                      cache_dir=cache_dir)
+
+
+def ompl_atlas(radii, angles, planners=("KPIECE1", "RRT"), tol=paper.TOL,
+               budget=_ompl.BUDGET, seed=_ompl.SEED, executor=None,
+               progress=True, cache_dir=None):
+    """OMPL's planners from every start of a polar grid, fixed budget."""
+    radii, angles = check_vector(radii, "radii"), check_vector(angles, "angles")
+    for p in planners:
+        check_choice(p, "planner", _ompl.PLANNERS)
+    tasks = [(float(r), float(a), p) for p in planners for a in angles
+             for r in radii]
+    return run_cached(ompl_batch, tasks, {"tol": float(tol),
+                                          "budget": float(budget),
+                                          "seed": int(seed)},
+                      OMPL_COLUMNS, _OMPL_DTYPES, name="peers-ompl",
+                      executor=executor, progress=progress,
+                      cache_dir=cache_dir)
+
+
+def coefficients(table):
+    """The final coefficients p of a CasADi table, shape (rows, 13)."""
+    return table[_P].to_numpy(dtype=float)

@@ -1,0 +1,284 @@
+"""mobman's flows beside least_squares, CasADi/IPOPT and OMPL, one process.
+
+:func:`compare` runs every method from the paper's starts with the same
+tolerance, warm (kernels compiled and CasADi solvers built before any
+solve is timed; their set-up time is its own column), and returns one
+row per (start, method); :func:`summary` gives the medians over the
+starts. Rows of methods that live in the coefficient space carry the
+final coefficients ``p``, so the end point can be re-checked with any
+integrator.
+"""
+
+import time
+import warnings
+
+import numpy as np
+import pandas as pd
+
+from .. import paper
+from ..algorithms import plan
+from ..errors import check_choice, check_positive
+from . import casadi as _casadi
+from . import ompl as _ompl
+from ._available import INSTALL, missing
+from .least_squares import PEERS, least_squares_run
+
+__all__ = ["CASADI", "OMPL", "COLUMNS", "compare", "summary",
+           "energy_and_length", "PeerUnavailableWarning", "compare_batch",
+           "compare_cached"]
+
+#: CasADi rows: method name -> what is solved.
+CASADI = {"casadi min_energy": "coefficients, min ||p||^2",
+          "casadi min_change": "coefficients, min ||p - p0||^2",
+          "casadi multiple shooting": "piecewise-constant u, min energy"}
+#: OMPL rows: method name -> planner.
+OMPL = {f"ompl {name}": name for name in _ompl.PLANNERS}
+#: Columns of :func:`compare`'s table (``p`` holds an array or None).
+COLUMNS = ["start", "method", "converged", "message", "error_final",
+           "evaluations", "jacobians", "iterations", "seconds", "setup_seconds",
+           "norm_p", "energy", "path_length", "p"]
+
+
+class PeerUnavailableWarning(UserWarning):
+    """An optional peer (casadi, ompl) cannot be imported; rows skipped."""
+
+
+def energy_and_length(kin, p):
+    """(integral of |u|^2, planar path length) of configuration `p`.
+
+    The energy is ||lam||^2 (the basis is orthonormal, eq. (2)); the
+    length is that of (q1, q2) on the RK4 grid.
+    """
+    lam, _ = kin.split(p)
+    traj = kin.trajectory(p)
+    return float(np.sum(lam ** 2)), float(np.sum(np.hypot(
+        np.diff(traj.q1), np.diff(traj.q2))))
+
+
+def _row(start, method, **values):
+    row = dict.fromkeys(COLUMNS)
+    row.update(start=start, method=method, **values)
+    return row
+
+
+def _coefficient_row(kin, start, method, p, seconds, message, tol, ok=True,
+                     **more):
+    """A row for a method in the coefficient space: ||e|| by mobman's kernel."""
+    p = np.asarray(p, float)
+    more.setdefault("error_final",
+                    float(np.linalg.norm(kin.output(p) - paper.YD)))
+    energy, length = energy_and_length(kin, p)
+    return _row(start, method, converged=bool(more["error_final"] < tol
+                                              and ok),
+                message=message, seconds=seconds,
+                norm_p=float(np.linalg.norm(p)), energy=energy,
+                path_length=length, p=p, **more)
+
+
+def _available(names, package, table):
+    reason = missing(package)
+    if reason is None or not names:
+        return list(names), {}
+    warnings.warn(reason, PeerUnavailableWarning, stacklevel=3)
+    return [], {n: reason for n in names}
+
+
+def compare(starts=tuple(paper.START_POINTS), algorithms=paper.ALGORITHMS,
+            peers=tuple(PEERS), casadi=(), ompl=(), tol=paper.TOL,
+            budget=_ompl.BUDGET, seed=_ompl.SEED, **plan_options):
+    """mobman's algorithms, least_squares, CasADi and OMPL, side by side.
+
+    Parameters
+    ----------
+    starts : sequence of {"P", "Q", "R"}
+    algorithms : sequence of str
+        mobman's flows (:func:`mobman.plan` names).
+    peers : sequence of str
+        least_squares variants (:data:`PEERS`).
+    casadi, ompl : sequence of str
+        Names in :data:`CASADI` and :data:`OMPL` (default none, so the
+        table of notebook 09 is unchanged; pass ``CASADI``, ``OMPL``).
+    tol : float
+        One tolerance for every method: the flows' stopping test, the
+        CasADi constraint, the OMPL goal region, least_squares' success.
+    budget, seed :
+        OMPL's time budget per problem (s) and seed.
+    **plan_options :
+        Passed to :func:`mobman.plan`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns :data:`COLUMNS`, one row per (start, method): ``converged``
+        (||e|| < tol, checked by mobman's kernel for coefficient-space
+        methods), ``message``, ``error_final``, ``evaluations`` (Jacobian
+        evaluations: the flows' and least_squares' as in notebook 09,
+        IPOPT's constraint Jacobians), ``iterations`` (IPOPT), ``seconds``
+        (the solve, warm), ``setup_seconds`` (CasADi's symbolic set-up,
+        OMPL's problem set-up), ``norm_p`` (the norm (2) of the result),
+        ``energy`` (integral of |u|^2), ``path_length`` (platform, in the
+        plane) and ``p`` (final coefficients, None outside the
+        coefficient space). ``attrs["skipped"]`` maps each method whose
+        package is missing to the one-line reason (also warned, with the
+        install command).
+    """
+    tol = check_positive(tol, "tol")
+    for name in casadi:
+        check_choice(name, "casadi method", CASADI)
+    for name in ompl:
+        check_choice(name, "ompl method", OMPL)
+    casadi, skipped = _available(casadi, "casadi", CASADI)
+    ompl, more = _available(ompl, "ompl", OMPL)
+    skipped.update(more)
+    plan_options.setdefault("tol", tol)
+    p0 = paper.initial_configuration()
+    warm = paper.kinematics(starts[0]) if starts else None
+    for alg in algorithms:  # numba and the steppers compiled before timing
+        plan(warm, p0, paper.YD, algorithm=alg, **plan_options)
+    solvers = {}
+    for name in casadi:  # set-up before any timing
+        if name == "casadi multiple shooting":
+            solvers[name] = _casadi.multiple_shooting_solver(tol=tol)
+        else:
+            solvers[name] = _casadi.coefficient_solver(
+                name.split()[1], tol=tol)
+    rows = []
+    for start in starts:
+        kin = paper.kinematics(start)
+        q0 = paper.start_posture(start)
+        kin.jacobian(p0)   # the kernel is compiled before any timing
+        for alg in algorithms:
+            t0 = time.perf_counter()
+            res = plan(kin, p0, paper.YD, algorithm=alg, **plan_options)
+            rows.append(_coefficient_row(
+                kin, start, f"mobman {alg}", res.p, time.perf_counter() - t0,
+                res.message, tol, ok=bool(res.success),
+                evaluations=int(res.njev), jacobians=int(res.njev)))
+        for peer in peers:
+            r = least_squares_run(kin, p0, paper.YD, peer, tol=tol)
+            # its own residual decides (solve_ivp for the last variant)
+            rows.append(_coefficient_row(
+                kin, start, peer, r["p"], r["seconds"], "scipy trf", tol,
+                error_final=r["error_final"], evaluations=r["evaluations"],
+                jacobians=r["jacobians"]))
+        for name, solve in solvers.items():
+            r = solve(q0, p0)
+            common = dict(iterations=r["iterations"],
+                          setup_seconds=solve.setup_seconds,
+                          evaluations=r["evaluations"],
+                          jacobians=r["jacobians"])
+            msg = r["ipopt_status"]
+            if "p" in r:
+                rows.append(_coefficient_row(
+                    kin, start, name, r["p"], r["seconds"], msg, tol,
+                    ok=r["ipopt_success"], **common))
+            else:
+                err = float(np.linalg.norm(r["output"] - paper.YD))
+                rows.append(_row(
+                    start, name, converged=bool(r["ipopt_success"]
+                                                and err < tol),
+                    message=msg, error_final=err, seconds=r["seconds"],
+                    norm_p=float(np.sqrt(r["energy"] + r["x"] @ r["x"])),
+                    energy=r["energy"], path_length=_casadi.path_length(
+                        q0, r["controls"]), **common))
+        for name in ompl:
+            r = _ompl.plan_ompl(q0, OMPL[name], budget=budget, seed=seed,
+                                tol=tol)
+            found = "energy" in r
+            rows.append(_row(
+                start, name, converged=r["success"], message=r["message"],
+                error_final=r.get("error_final"), seconds=r["seconds"],
+                setup_seconds=r["setup_seconds"],
+                norm_p=(float(np.sqrt(r["energy"] + r["x"] @ r["x"]))
+                        if found else None),
+                energy=r.get("energy"), path_length=r.get("path_length")))
+    table = pd.DataFrame(rows, columns=COLUMNS)
+    table.attrs["skipped"] = skipped
+    table.attrs["install"] = INSTALL
+    table.attrs["tol"] = tol
+    table.attrs["budget"] = budget
+    return table
+
+
+def summary(table):
+    """Medians over the starts, per method, and the success count.
+
+    Medians of ``seconds``, ``energy``, ``path_length`` and ``norm_p`` are
+    taken over the starts where the method succeeded (NaN when it never
+    did); ``solved`` counts them out of ``starts``.
+    """
+    out = []
+    for method, part in table.groupby("method", sort=False):
+        ok = part[part.converged]
+        med = {c: (float(ok[c].astype(float).median()) if len(ok) else
+                   float("nan"))
+               for c in ("seconds", "energy", "path_length", "norm_p")}
+        out.append({"method": method, "solved": int(len(ok)),
+                    "starts": int(len(part)), **med})
+    return pd.DataFrame(out)
+
+
+_P = [f"p{i}" for i in range(13)]
+_FLAT = [c for c in COLUMNS if c != "p"] + _P
+_FLAT_DTYPES = {**{c: float for c in _FLAT}, "start": str, "method": str,
+                "converged": bool, "message": str}
+
+
+def compare_batch(tasks, settings):
+    """Worker for ``run_cached``: (start, method) tasks, rows in order.
+
+    The batch's methods are run by one :func:`compare` call (one process,
+    warm); ``p`` is flattened into columns p0..p12 (NaN outside the
+    coefficient space); a skipped method gets a row saying why.
+    """
+    methods = [m for _, m in tasks]
+    starts = list(dict.fromkeys(s for s, _ in tasks))
+    table = compare(
+        starts=starts,
+        algorithms=[m.split()[1] for m in dict.fromkeys(methods)
+                    if m.startswith("mobman ")],
+        peers=[m for m in dict.fromkeys(methods) if m in PEERS],
+        casadi=[m for m in dict.fromkeys(methods) if m in CASADI],
+        ompl=[m for m in dict.fromkeys(methods) if m in OMPL],
+        tol=settings["tol"], budget=settings["budget"], seed=settings["seed"])
+    by_key = {(r.start, r.method): r for r in table.itertuples(index=False)}
+    rows = []
+    for start, method in tasks:
+        r = by_key.get((start, method))
+        if r is None:
+            reason = table.attrs["skipped"][method]
+            rows.append((start, method, False, reason)
+                        + (np.nan,) * (len(_FLAT) - 4))
+            continue
+        p = r.p if r.p is not None else np.full(13, np.nan)
+        rows.append(tuple(np.nan if v is None else v
+                          for v in (getattr(r, c) for c in _FLAT[:-13]))
+                    + tuple(map(float, p)))
+    return rows
+
+
+def compare_cached(starts=tuple(paper.START_POINTS), tol=paper.TOL,
+                   budget=_ompl.BUDGET, seed=_ompl.SEED, executor=None,
+                   progress=False, cache_dir=None):
+    """Every method of :func:`compare` on `starts`, through the atlas cache.
+
+    Runs in this process by default (a serial executor: one warm process,
+    so the times are comparable). Returns :func:`compare`'s columns, with
+    ``p`` rebuilt from the table (None outside the coefficient space).
+    """
+    from ._cache import SerialExecutor, run_cached
+
+    methods = ([f"mobman {a}" for a in paper.ALGORITHMS] + list(PEERS)
+               + list(CASADI) + list(OMPL))
+    tasks = [(s, m) for s in starts for m in methods]
+    flat = run_cached(compare_batch, tasks,
+                      {"tol": float(tol), "budget": float(budget),
+                       "seed": int(seed)}, _FLAT, _FLAT_DTYPES,
+                      name="peers-compare",
+                      executor=executor or SerialExecutor(),
+                      progress=progress, cache_dir=cache_dir)
+    ps = flat[_P].to_numpy()
+    table = flat.drop(columns=_P)
+    table["p"] = [None if np.isnan(p).all() else p for p in ps]
+    table.attrs.update(flat.attrs)
+    return table
