@@ -50,9 +50,7 @@ class FlowStop(Exception):
 
 
 def _finite(a):
-    # one reduction: a sum is finite when every entry is (or overflows,
-    # which the element-wise check below then clears)
-    return math.isfinite(a.sum()) or bool(np.isfinite(a).all())
+    return bool(np.isfinite(a).all())
 
 
 class FlowPoint:
@@ -71,7 +69,7 @@ class FlowPoint:
         self.flow, self._ev, self.kin = flow, ev, flow.kin
         self.p, self.J = ev.p, ev.J
         self.e = ev.y - flow.yd
-        self.err = float(np.linalg.norm(self.e))
+        self.err = math.sqrt(self.e @ self.e)
         self._G = self._move = self._velocity = self._dexterity = None
 
     @property
@@ -164,9 +162,6 @@ class ThetaFlow:
             raise FlowStop(NON_FINITE, f", from the {source}")
 
     def _integrate(self, p, derivatives):
-        if not _finite(p):
-            raise FlowStop(NON_FINITE, ", from the step (the configuration "
-                           "p left the floating-point range)")
         if derivatives:
             if self.njev >= self.max_evaluations:
                 raise FlowStop(MAX_EVALUATIONS, f" ({self.max_evaluations} "
@@ -175,13 +170,21 @@ class ThetaFlow:
         else:
             self.nfev += 1
         ev = self.kin._integrate(p, derivatives)
-        if not _finite(ev.qT) or (derivatives and not _finite(ev.S)):
-            raise FlowStop(NON_FINITE, ", from the model's fields (the "
-                           "platform's motion)")
-        self._check(ev.y, "model's output (the task map k)")
-        if derivatives:
-            self._check(ev.J, "model's derivatives (the task map's k_q, k_x)")
+        if not (_finite(ev.y) and (not derivatives or _finite(ev.J))):
+            self._source(ev)
         return ev
+
+    def _source(self, ev):
+        """Raise FlowStop naming where a non-finite value came from."""
+        if not _finite(ev.p):
+            where = "step (the configuration p left the floating-point range)"
+        elif not (_finite(ev.qT) and (ev.S is None or _finite(ev.S))):
+            where = "model's fields (the platform's motion)"
+        elif not _finite(ev.y):
+            where = "model's output (the task map k)"
+        else:
+            where = "model's derivatives (the task map's k_q, k_x)"
+        raise FlowStop(NON_FINITE, f", from the {where}")
 
     def at(self, p):
         """The :class:`FlowPoint` at `p` (one integration, kept)."""
@@ -206,13 +209,13 @@ class ThetaFlow:
     # --- history ---------------------------------------------------------
     def record(self, theta, point):
         """Append the accepted `point` at `theta` to the history."""
-        self._rows.append((theta, point.err, point.dexterity, *point.e,
-                           *point.p))
+        self._rows.append(((theta, point.err, point.dexterity), point.e,
+                           point.p))
 
     @property
     def last_row(self):
         """(theta, error, dexterity) of the last accepted point."""
-        return self._rows[-1][:3]
+        return self._rows[-1][0]
 
     def history(self, p0):
         """The accepted points as a DataFrame (see PlanResult.history).
@@ -221,8 +224,14 @@ class ThetaFlow:
         NaN error, dexterity and e.
         """
         kin, rows = self.kin, self._rows
-        if not rows:
-            rows = [(0.0, np.nan, np.nan, *np.full(len(self.yd), np.nan), *p0)]
-        return pd.DataFrame(rows, columns=[
+        if rows:
+            data = np.hstack([np.array([r[0] for r in rows]),
+                              np.array([r[1] for r in rows]),
+                              np.array([r[2] for r in rows])])
+        else:
+            data = np.hstack([np.full((1, 3 + len(self.yd)), np.nan),
+                              p0[None, :]])
+            data[0, 0] = 0.0
+        return pd.DataFrame(data, columns=[
             "theta", "error", "dexterity",
             *[f"e{i + 1}" for i in range(len(self.yd))], *kin.names])

@@ -41,8 +41,13 @@ FLOW_RTOL, FLOW_ATOL = 1e-6, 1e-9
 #: accuracy in ||e|| at which it stops below tol.
 CROSSING_ITERATIONS, CROSSING_RTOL = 30, 1e-3
 #: Exponential stepper: first step (times 1/gamma), growth and shrink
-#: factors, and the accepted deviation from the linear prediction.
+#: factors, and the accepted deviation from the linear prediction
+#: (relative to ||e||).
 EXP_H0, EXP_GROW, EXP_SHRINK, EXP_RTOL = 0.5, 2.0, 0.5, 1e-2
+#: Exponential stepper: a trial point whose deviation, predicted from the
+#: last trial as growing like h^2, is below this fraction of the allowed
+#: one is integrated with its sensitivities at once.
+EXP_LIKELY = 0.8
 #: Forward Euler on de/dtheta = -gamma M e is stable for h gamma |lambda| < 2.
 EULER_LIMIT = 2.0
 
@@ -128,11 +133,14 @@ class Stepper:
     def _fail(self, code, message):
         self.status, self.code, self.message = "failed", code, message
 
+    #: Why a step falls below the floor, for the message.
+    floor_reason = ("the flow is too stiff for this method; try "
+                    "method='exponential'")
+
     def _floor(self, h):
         if h < MIN_STEP / self.flow.gamma:
             raise FlowStop(STEP_FLOOR, f": step {h:.3g} < {MIN_STEP:g}/gamma "
-                           "(the flow is too stiff for this method; try "
-                           "method='exponential')")
+                           f"({self.floor_reason})")
 
     def _step_impl(self):
         raise NotImplementedError
@@ -189,11 +197,13 @@ class ScipyStepper(Stepper):
 
     def _step_impl(self):
         if self._ode is None:    # its first call evaluates the flow at p0
-            self._ode = self.solver(self.flow.rhs, 0.0, self.p,
-                                    self.theta_max, rtol=self._args[0],
-                                    atol=self._args[1])
+            with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+                self._ode = self.solver(self.flow.rhs, 0.0, self.p,
+                                        self.theta_max, rtol=self._args[0],
+                                        atol=self._args[1])
         ode = self._ode
-        msg = ode.step()
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            msg = ode.step()
         if ode.status == "failed":
             raise FlowStop(STEP_FLOOR, f": the integrator failed: {msg}")
         if ode.t < self.theta_max:
@@ -265,6 +275,9 @@ class Exponential(Stepper):
     one integration; a doubtful one is first integrated state-only.
     """
 
+    floor_reason = ("the flow is too far from its linearisation at this "
+                    "scale")
+
     def __init__(self, flow, theta_max, p0):
         super().__init__(flow, theta_max, p0)
         self.h = EXP_H0 / flow.gamma
@@ -291,10 +304,8 @@ class Exponential(Stepper):
             x = g * s * lam
             ex = np.exp(-x)
             # phi1(-x) = (1 - e^-x) / x, and its limit 1 - x/2 near x = 0
-            small = x <= 1e-8
-            phi = np.where(small, 1.0 - 0.5 * x,
-                           -np.expm1(-x) / np.where(small, 1.0, x))
-            p = pt.p - g * s * (pt.G @ (V @ (phi * ve)))
+            phi = np.divide(1.0 - ex, x, out=1.0 - 0.5 * x, where=x > 1e-8)
+            p = pt.p - pt.G @ (g * s * (V @ (phi * ve)))
             e = V @ (ex * ve)
             if nu is not None:
                 p = p + s * nu
@@ -320,20 +331,20 @@ class Exponential(Stepper):
             h = min(self.h, self.theta_max - self.theta)
             self._floor(h)
             p_new, e_pred = self._move(h)
-            # trust the trial when the deviation, growing like h^2, should
-            # stay well inside the tolerance
-            if self._ratio and self._ratio * (h / self._h_last) ** 2 < 0.5:
+            # the deviation grows like h^2: integrate the sensitivities at
+            # once when the last trial predicts that this one is accepted
+            if 0 < self._ratio * (h / self._h_last) ** 2 < EXP_LIKELY:
                 trial = flow.at(p_new)
                 dev = np.linalg.norm(trial.e - e_pred)
             else:
                 trial = None
                 dev = np.linalg.norm(flow.error(p_new) - e_pred)
+            self._ratio, self._h_last = dev / tol if tol > 0 else 0.0, h
             if dev <= tol:
                 break
             self.h = h * EXP_SHRINK
-        full = h == self.h
-        self._ratio, self._h_last = (dev / tol if tol > 0 else 0.0), h
-        self.h = h * EXP_GROW if full else self.h
+        if h == self.h:   # a full step (not cut short by theta_max)
+            self.h = h * EXP_GROW
         self.theta_old, self.step_h = self.theta, h
         self.point = trial if trial is not None else flow.at(p_new)
         self.theta, self.p = self.theta + h, self.point.p
