@@ -14,15 +14,14 @@ bounds the work, and builds the :class:`PlanResult`.
 
 from collections import deque
 
-import numpy as np
 from scipy.optimize import OptimizeResult
 
 from .errors import check_choice, check_positive
 from .flows import MESSAGES, ThetaFlow
 from .gains import (ALGORITHMS, DAMPING, DAMPING_THRESHOLD, PAPER_ALGORITHMS,
-                    damped_gain, damping_factor, dexterity_gradient)
+                    Gain, damped_gain, damping_factor, dexterity_gradient)
 from .kinematics import EndogenousKinematics, check_real
-from .steppers import FLOW_ATOL, FLOW_RTOL, METHODS
+from .steppers import FLOW_ATOL, FLOW_RTOL, METHODS, Stepper
 
 __all__ = ["plan", "PlanResult", "ALGORITHMS", "METHODS", "MESSAGES",
            "PAPER_ALGORITHMS", "dexterity_gradient", "damped_gain",
@@ -90,6 +89,13 @@ class PlanResult(OptimizeResult):
         return self.kin.trajectory(self.p)
 
 
+def _lookup(value, name, table, base):
+    """A class from `table` by name, or a subclass of `base` itself."""
+    if isinstance(value, type) and issubclass(value, base):
+        return value
+    return table[check_choice(value, name, table)]
+
+
 def _split_options(options, gain_cls, stepper_cls, algorithm, method):
     """Hand each option to the gain or the stepper that declares it."""
     mine = {"algorithm": (gain_cls.options, {}), "method": (stepper_cls.options, {})}
@@ -140,17 +146,17 @@ def plan(kin, p0, yd, algorithm="pinv", gamma=1.0, tol=1e-2,
         Initial endogenous configuration (real numbers).
     yd : array_like, shape (r,)
         Desired end-effector position (real numbers).
-    algorithm : str
+    algorithm : str or mobman.gains.Gain subclass
         A name in :data:`ALGORITHMS`: 'pinv' (15)/(16), 'extended' (24),
-        'adjoint' (29) or 'damped' (damped least squares).
+        'adjoint' (29) or 'damped' (damped least squares); or a new gain.
     gamma : float
         Gain gamma > 0 of the task term of the flow (17).
     tol : float
         Stop when ||K(p) - yd|| < tol.
     theta_max : float
         Give up at this theta.
-    method : str
-        A name in :data:`METHODS`: 'RK45', 'RK23', 'DOP853' (adaptive,
+    method : str or mobman.steppers.Stepper subclass
+        A new stepper, or a name in :data:`METHODS`: 'RK45', 'RK23', 'DOP853' (adaptive,
         options ``rtol``, ``atol`` on p), 'euler' (fixed steps, option
         ``step``; with gamma * step = 1 'pinv' is Newton's method) or
         'exponential' (adaptive exponential Euler).
@@ -174,8 +180,8 @@ def plan(kin, p0, yd, algorithm="pinv", gamma=1.0, tol=1e-2,
                          f"{type(kin).__name__}")
     p0 = kin.check(p0, "p0").copy()
     yd = check_real(yd, "yd", kin.robot.arm.r).copy()
-    gain_cls = ALGORITHMS[check_choice(algorithm, "algorithm", ALGORITHMS)]
-    stepper_cls = METHODS[check_choice(method, "method", METHODS)]
+    gain_cls = _lookup(algorithm, "algorithm", ALGORITHMS, Gain)
+    stepper_cls = _lookup(method, "method", METHODS, Stepper)
     gamma, tol = check_positive(gamma, "gamma"), check_positive(tol, "tol")
     theta_max = check_positive(theta_max, "theta_max")
     max_steps = check_positive(max_steps, "max_steps", integer=True)

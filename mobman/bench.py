@@ -9,8 +9,10 @@ Times, in one process and side by side:
   ``scipy.optimize.least_squares`` takes by default (sqrt(eps) max(1, |p_i|));
 
 each with its largest deviation from a DOP853 reference (rtol = atol =
-1e-12) of the same Jacobian; then the nine runs of the paper and a 50 x 50
-convergence atlas of the three algorithms (:mod:`mobman.atlas`).
+1e-12) of the same Jacobian; then the cost of one plan in reference
+Jacobians with the kernel's share of it (:func:`plan_benchmark`), the nine
+runs of the paper and a 50 x 50 convergence atlas of the three algorithms
+(:mod:`mobman.atlas`).
 """
 
 import time
@@ -19,7 +21,8 @@ import numpy as np
 
 from . import paper, variational
 
-__all__ = ["jacobian_benchmark", "runs_benchmark", "report"]
+__all__ = ["jacobian_benchmark", "plan_benchmark", "runs_benchmark",
+           "report"]
 
 #: Configurations at which the Jacobians are timed and compared.
 BENCH_POINTS = 8
@@ -27,6 +30,9 @@ REFERENCE_TOL = 1e-12
 #: Side of the atlas grid timed by the benchmark.
 ATLAS_GRID = 50
 FD_STEP = float(np.sqrt(np.finfo(float).eps))
+#: Start grid (radii x angles, heading 0, the atlas's ranges) of the plan
+#: benchmark, per method: RK45 is an order of magnitude dearer.
+PLAN_GRID = {"exponential": (6, 6), "RK45": (3, 3)}
 
 
 def _best(fn, args_list, repeat, number):
@@ -82,6 +88,65 @@ def jacobian_benchmark(repeat=5, number=2000):
     return rows
 
 
+def _kernel_times(kin, points, number=500):
+    """Seconds per bare kernel call: (with sensitivities, state only)."""
+    pl, k = kin.robot.platform, kin._kernel
+    args = [(pl.params, kin.q0, p[:kin._nu].reshape(pl.m, kin.basis.size),
+             kin._phi, kin.T / kin.steps) for p in points]
+    sens = _best(lambda a: k.rk4_sensitivities(*a), args, 3, number)
+    states = _best(lambda a: k.rk4_states(*a), args, 3, number)
+    return sens, states
+
+
+def plan_benchmark(grid=None, rounds=3):
+    """Cost of one plan with the atlas's options, in reference Jacobians.
+
+    The reference Jacobian is one ``kin.jacobian`` at a new configuration
+    (the compiled sensitivity kernel and the product C(T) S), timed side
+    by side with the plans, in rounds, keeping the best of each. The
+    kernel's share is the time of the bare kernel calls the plans made
+    (``njev`` with sensitivities, ``nfev`` state-only), over the plans'
+    time.
+
+    Returns
+    -------
+    list of dict
+        One per method of :data:`PLAN_GRID`: ``method``, ``plans``,
+        ``jacobians`` (cost of a plan in reference Jacobians), ``njev``,
+        ``nfev`` (mean per plan), ``kernel_share``, ``plan_seconds``,
+        ``reference_seconds``.
+    """
+    from . import atlas
+    from .algorithms import plan
+    from .kinematics import EndogenousKinematics
+    grid = PLAN_GRID if grid is None else grid
+    kin, points = bench_configurations()
+    robot, p0 = kin.robot, paper.initial_configuration()
+    rows = []
+    for method, (nr, na) in grid.items():
+        radii, angles = atlas.polar_grid(nr, na)
+        kins = [EndogenousKinematics(robot, [r * np.cos(a), r * np.sin(a),
+                                             0.0, paper.Q04])
+                for r in radii for a in angles]
+        options = {**atlas.ATLAS_OPTIONS, "method": method}
+        best_plan = best_ref = np.inf
+        for _ in range(rounds):
+            best_ref = min(best_ref, _best(kin.jacobian, points, 1, 400))
+            t0 = time.perf_counter()
+            res = [plan(k, p0, paper.YD, algorithm=alg, **options)
+                   for alg in paper.ALGORITHMS for k in kins]
+            best_plan = min(best_plan, (time.perf_counter() - t0) / len(res))
+        sens, states = _kernel_times(kin, points)
+        njev = np.mean([r.njev for r in res])
+        nfev = np.mean([r.nfev for r in res])
+        rows.append({"method": method, "plans": len(res),
+                     "jacobians": best_plan / best_ref, "njev": njev,
+                     "nfev": nfev,
+                     "kernel_share": (njev * sens + nfev * states) / best_plan,
+                     "plan_seconds": best_plan, "reference_seconds": best_ref})
+    return rows
+
+
 def runs_benchmark():
     """(seconds for the nine runs, their table)."""
     paper.run("P", "pinv")
@@ -109,6 +174,15 @@ def report(repeat=5, number=2000, with_atlas=True):
              f"{'method':53s} {'time':>11s} {'ratio':>8s} {'deviation':>10s}"]
     for name, t, d in rows:
         lines.append(f"{name:53s} {t * 1e6:8.1f} µs {t / base:7.1f}x {d:10.1e}")
+    lines += ["", "one plan with the atlas's options (paper.ALGORITHMS from a "
+              "polar grid of starts), in reference Jacobians (one "
+              "kin.jacobian at a new point, timed side by side)",
+              f"{'method':12s} {'plans':>5s} {'cost':>12s} {'njev':>6s} "
+              f"{'nfev':>6s} {'kernel share':>12s}"]
+    for row in plan_benchmark():
+        lines.append(f"{row['method']:12s} {row['plans']:5d} "
+                     f"{row['jacobians']:6.1f} J_ref {row['njev']:6.1f} "
+                     f"{row['nfev']:6.1f} {100 * row['kernel_share']:10.0f} %")
     seconds, table = runs_benchmark()
     ok = int(table.converged.sum())
     lines += ["", f"nine paper runs (paper.run_all): {seconds:.2f} s, "

@@ -159,9 +159,9 @@ def search_crossing(error, lo, hi, err_lo, err_hi, tol):
     CROSSING_ITERATIONS evaluations at the best point below tol.
     """
     f_lo, f_hi = np.log(err_lo / tol), np.log(err_hi / tol)
-    side = 0
+    side, width = 0, 1e-12 * (hi - lo)
     for _ in range(CROSSING_ITERATIONS):
-        if f_hi > -CROSSING_RTOL or hi - lo <= 1e-12 * max(1.0, abs(hi)):
+        if f_hi > -CROSSING_RTOL or hi - lo <= width:
             break
         s = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
         if not lo < s < hi:
