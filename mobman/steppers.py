@@ -14,6 +14,7 @@ accepted step at a time, in the manner of scipy's ``OdeSolver``;
     :class:`Exponential`.
 """
 
+import numba
 import numpy as np
 from scipy.integrate import DOP853, RK23, RK45
 from scipy.linalg import expm
@@ -39,7 +40,7 @@ MIN_STEP = 1e-9
 FLOW_RTOL, FLOW_ATOL = 1e-6, 1e-9
 #: Crossing search: largest number of evaluations, and the relative
 #: accuracy in ||e|| at which it stops below tol.
-CROSSING_ITERATIONS, CROSSING_RTOL = 30, 1e-3
+CROSSING_ITERATIONS, CROSSING_RTOL = 30, 1e-6
 #: Exponential stepper: first step (times 1/gamma), growth and shrink
 #: factors, and the accepted deviation from the linear prediction
 #: (relative to ||e||).
@@ -104,14 +105,22 @@ class Stepper:
         self._guarded(lambda: setattr(self, "point", self.flow.at(self.p)))
 
     def step(self, tol=None):
-        """One accepted step; sets ``status`` "failed" instead of raising."""
+        """One accepted step; sets ``status`` "failed" instead of raising.
+
+        With `tol`, a step that ends with ||e|| < tol is cut back to the
+        crossing; if the search fails, the end point (also below tol) is
+        kept.
+        """
         if self.status != "running" or self.point is None:
             raise RuntimeError("step() needs a started, running stepper")
         self.err_old = self.point.err
         if self._guarded(self._step_impl):
             self.nsteps += 1
             if tol is not None and self.point.err < tol <= self.err_old:
-                self._guarded(lambda: self._cut(tol))
+                end = (self.theta, self.p, self.point)
+                if not self._guarded(lambda: self._cut(tol)):
+                    self.theta, self.p, self.point = end
+                    self.status, self.code, self.message = "running", None, ""
 
     def _cut(self, tol):
         theta, p = self.crossing(tol)
@@ -301,12 +310,7 @@ class Exponential(Stepper):
         g = self.flow.gamma
         if self._eig is not None:
             lam, V, ve = self._eig
-            x = g * s * lam
-            ex = np.exp(-x)
-            # phi1(-x) = (1 - e^-x) / x, and its limit 1 - x/2 near x = 0
-            phi = np.divide(1.0 - ex, x, out=1.0 - 0.5 * x, where=x > 1e-8)
-            p = pt.p - pt.G @ (g * s * (V @ (phi * ve)))
-            e = V @ (ex * ve)
+            p, e, phi = _eig_move(pt.p, pt.G, V, lam, ve, g * s)
             if nu is not None:
                 p = p + s * nu
                 e = e + s * (V @ (phi * (V.T @ Jnu)))
@@ -354,6 +358,34 @@ class Exponential(Stepper):
             lambda s: np.linalg.norm(self.flow.error(self._move(s)[0])),
             0.0, self.step_h, self.err_old, self.point.err, tol)
         return self.theta_old + s, self._move(s)[0]
+
+
+@numba.njit(cache=True)
+def _eig_move(p, G, V, lam, ve, gs):
+    """The frozen linear flow over gamma h = gs, in the eigenbasis of M.
+
+    Returns (p(h), e(h), phi) with phi = phi1(-gs lam) = (1 - e^-x) / x,
+    x = gs lam (and its limit 1 - x/2 near x = 0); see :class:`Exponential`.
+    """
+    r, size = lam.size, p.size
+    w, z, phi = np.empty(r), np.empty(r), np.empty(r)
+    for i in range(r):
+        x = gs * lam[i]
+        ex = np.exp(-x)
+        phi[i] = (1.0 - ex) / x if x > 1e-8 else 1.0 - 0.5 * x
+        w[i], z[i] = phi[i] * ve[i], ex * ve[i]
+    u, e = np.zeros(r), np.zeros(r)
+    for i in range(r):
+        for j in range(r):
+            u[i] += V[i, j] * w[j]
+            e[i] += V[i, j] * z[j]
+    p_new = p.copy()
+    for k in range(size):
+        acc = 0.0
+        for i in range(r):
+            acc += G[k, i] * (gs * u[i])
+        p_new[k] -= acc
+    return p_new, e, phi
 
 
 class _RK23(ScipyStepper):
