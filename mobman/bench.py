@@ -91,7 +91,7 @@ def jacobian_benchmark(repeat=5, number=2000):
 def _kernel_times(kin, points, number=500):
     """Seconds per bare kernel call: (with sensitivities, state only)."""
     pl, k = kin.robot.platform, kin._kernel
-    args = [(pl.params, kin.q0, p[:kin._nu].reshape(pl.m, kin.basis.size),
+    args = [(pl.params, kin._q0k, p[:kin._nu].reshape(pl.m, kin.basis.size),
              kin._phi, kin.T / kin.steps) for p in points]
     sens = _best(lambda a: k.rk4_sensitivities(*a), args, 3, number)
     states = _best(lambda a: k.rk4_states(*a), args, 3, number)

@@ -101,10 +101,12 @@ class EndogenousKinematics:
         self.robot = robot
         self._q0 = check_real(q0, "q0", robot.platform.n).copy()
         self._q0.flags.writeable = False
-        self.basis = FourierBasis(T, harmonics)
-        self.steps = int(check_positive(steps, "steps", integer=True))
-        self.T = self.basis.T
-        self._phi = self.basis.samples(self.steps)
+        # the kernel gets a private writable copy (a read-only array would
+        # be another numba signature, compiled once more)
+        self._q0k = self._q0.copy()
+        self._basis = FourierBasis(T, harmonics)
+        self._steps = int(check_positive(steps, "steps", integer=True))
+        self._phi = self._basis.samples(self._steps)
         self._kernel = rk4_for(robot.platform, self.basis.size)
         pl = robot.platform
         self._nu = pl.m * self.basis.size
@@ -117,6 +119,21 @@ class EndogenousKinematics:
     def q0(self):
         """Initial posture of the platform (read-only)."""
         return self._q0
+
+    @property
+    def basis(self):
+        """The Fourier basis of the controls (fixed at construction)."""
+        return self._basis
+
+    @property
+    def T(self):
+        """Control horizon (fixed at construction)."""
+        return self._basis.T
+
+    @property
+    def steps(self):
+        """RK4 steps on [0, T] (fixed at construction)."""
+        return self._steps
 
     # --- coordinates -----------------------------------------------------
     @property
@@ -182,10 +199,10 @@ class EndogenousKinematics:
         lam = p[:self._nu].reshape(pl.m, self.basis.size)
         h = self.T / self.steps
         if derivatives:
-            q, S = self._kernel.rk4_sensitivities(pl.params, self._q0, lam,
+            q, S = self._kernel.rk4_sensitivities(pl.params, self._q0k, lam,
                                                   self._phi, h)
         else:
-            q = self._kernel.rk4_states(pl.params, self._q0, lam, self._phi, h)
+            q = self._kernel.rk4_states(pl.params, self._q0k, lam, self._phi, h)
             S = None
         qT, x = q[-1], p[self._nu:]
         y = np.empty(arm.r)
@@ -204,7 +221,7 @@ class EndogenousKinematics:
         key = self._key(p)
         if self._last_states[0] != key:
             m, nb = self.robot.platform.m, self.basis.size
-            q = self._kernel.rk4_states(self.robot.platform.params, self.q0,
+            q = self._kernel.rk4_states(self.robot.platform.params, self._q0k,
                                         p[:self._nu].reshape(m, nb),
                                         self._phi, self.T / self.steps)
             q.flags.writeable = False
@@ -223,7 +240,7 @@ class EndogenousKinematics:
         if self._last[0] != key:
             m, nb = self.robot.platform.m, self.basis.size
             q, S = self._kernel.rk4_sensitivities(
-                self.robot.platform.params, self.q0,
+                self.robot.platform.params, self._q0k,
                 p[:self._nu].reshape(m, nb), self._phi, self.T / self.steps)
             self._last = (key, {"qT": q[-1], "S": S, "x": p[self._nu:]})
             self.njev += 1

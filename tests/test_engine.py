@@ -259,8 +259,9 @@ def test_q0_is_read_only():
     kin = paper.kinematics("P")
     with pytest.raises(ValueError, match="read-only"):
         kin.q0[0] = 1.0
-    with pytest.raises(AttributeError):
-        kin.q0 = np.zeros(4)
+    for name in ("q0", "T", "steps", "basis"):
+        with pytest.raises(AttributeError):
+            setattr(kin, name, getattr(kin, name))
 
 
 def test_editing_parameters_in_place_clears_the_cache():
