@@ -14,6 +14,7 @@ accepted step at a time, in the manner of scipy's ``OdeSolver``;
     :class:`Exponential`.
 """
 
+import numba
 import numpy as np
 from scipy.integrate import DOP853, RK23, RK45
 from scipy.linalg import expm
@@ -39,10 +40,15 @@ MIN_STEP = 1e-9
 FLOW_RTOL, FLOW_ATOL = 1e-6, 1e-9
 #: Crossing search: largest number of evaluations, and the relative
 #: accuracy in ||e|| at which it stops below tol.
-CROSSING_ITERATIONS, CROSSING_RTOL = 30, 1e-3
+CROSSING_ITERATIONS, CROSSING_RTOL = 30, 1e-6
 #: Exponential stepper: first step (times 1/gamma), growth and shrink
-#: factors, and the accepted deviation from the linear prediction.
+#: factors, and the accepted deviation from the linear prediction
+#: (relative to ||e||).
 EXP_H0, EXP_GROW, EXP_SHRINK, EXP_RTOL = 0.5, 2.0, 0.5, 1e-2
+#: Exponential stepper: a trial point whose deviation, predicted from the
+#: last trial as growing like h^2, is below this fraction of the allowed
+#: one is integrated with its sensitivities at once.
+EXP_LIKELY = 0.8
 #: Forward Euler on de/dtheta = -gamma M e is stable for h gamma |lambda| < 2.
 EULER_LIMIT = 2.0
 
@@ -99,14 +105,22 @@ class Stepper:
         self._guarded(lambda: setattr(self, "point", self.flow.at(self.p)))
 
     def step(self, tol=None):
-        """One accepted step; sets ``status`` "failed" instead of raising."""
+        """One accepted step; sets ``status`` "failed" instead of raising.
+
+        With `tol`, a step that ends with ||e|| < tol is cut back to the
+        crossing; if the search fails, the end point (also below tol) is
+        kept.
+        """
         if self.status != "running" or self.point is None:
             raise RuntimeError("step() needs a started, running stepper")
         self.err_old = self.point.err
         if self._guarded(self._step_impl):
             self.nsteps += 1
             if tol is not None and self.point.err < tol <= self.err_old:
-                self._guarded(lambda: self._cut(tol))
+                end = (self.theta, self.p, self.point)
+                if not self._guarded(lambda: self._cut(tol)):
+                    self.theta, self.p, self.point = end
+                    self.status, self.code, self.message = "running", None, ""
 
     def _cut(self, tol):
         theta, p = self.crossing(tol)
@@ -128,11 +142,14 @@ class Stepper:
     def _fail(self, code, message):
         self.status, self.code, self.message = "failed", code, message
 
+    #: Why a step falls below the floor, for the message.
+    floor_reason = ("the flow is too stiff for this method; try "
+                    "method='exponential'")
+
     def _floor(self, h):
         if h < MIN_STEP / self.flow.gamma:
             raise FlowStop(STEP_FLOOR, f": step {h:.3g} < {MIN_STEP:g}/gamma "
-                           "(the flow is too stiff for this method; try "
-                           "method='exponential')")
+                           f"({self.floor_reason})")
 
     def _step_impl(self):
         raise NotImplementedError
@@ -151,9 +168,9 @@ def search_crossing(error, lo, hi, err_lo, err_hi, tol):
     CROSSING_ITERATIONS evaluations at the best point below tol.
     """
     f_lo, f_hi = np.log(err_lo / tol), np.log(err_hi / tol)
-    side = 0
+    side, width = 0, 1e-12 * (hi - lo)
     for _ in range(CROSSING_ITERATIONS):
-        if f_hi > -CROSSING_RTOL or hi - lo <= 1e-12 * max(1.0, abs(hi)):
+        if f_hi > -CROSSING_RTOL or hi - lo <= width:
             break
         s = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
         if not lo < s < hi:
@@ -189,11 +206,13 @@ class ScipyStepper(Stepper):
 
     def _step_impl(self):
         if self._ode is None:    # its first call evaluates the flow at p0
-            self._ode = self.solver(self.flow.rhs, 0.0, self.p,
-                                    self.theta_max, rtol=self._args[0],
-                                    atol=self._args[1])
+            with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+                self._ode = self.solver(self.flow.rhs, 0.0, self.p,
+                                        self.theta_max, rtol=self._args[0],
+                                        atol=self._args[1])
         ode = self._ode
-        msg = ode.step()
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            msg = ode.step()
         if ode.status == "failed":
             raise FlowStop(STEP_FLOOR, f": the integrator failed: {msg}")
         if ode.t < self.theta_max:
@@ -265,6 +284,9 @@ class Exponential(Stepper):
     one integration; a doubtful one is first integrated state-only.
     """
 
+    floor_reason = ("the flow is too far from its linearisation at this "
+                    "scale")
+
     def __init__(self, flow, theta_max, p0):
         super().__init__(flow, theta_max, p0)
         self.h = EXP_H0 / flow.gamma
@@ -288,14 +310,7 @@ class Exponential(Stepper):
         g = self.flow.gamma
         if self._eig is not None:
             lam, V, ve = self._eig
-            x = g * s * lam
-            ex = np.exp(-x)
-            # phi1(-x) = (1 - e^-x) / x, and its limit 1 - x/2 near x = 0
-            small = x <= 1e-8
-            phi = np.where(small, 1.0 - 0.5 * x,
-                           -np.expm1(-x) / np.where(small, 1.0, x))
-            p = pt.p - g * s * (pt.G @ (V @ (phi * ve)))
-            e = V @ (ex * ve)
+            p, e, phi = _eig_move(pt.p, pt.G, V, lam, ve, g * s)
             if nu is not None:
                 p = p + s * nu
                 e = e + s * (V @ (phi * (V.T @ Jnu)))
@@ -320,20 +335,20 @@ class Exponential(Stepper):
             h = min(self.h, self.theta_max - self.theta)
             self._floor(h)
             p_new, e_pred = self._move(h)
-            # trust the trial when the deviation, growing like h^2, should
-            # stay well inside the tolerance
-            if self._ratio and self._ratio * (h / self._h_last) ** 2 < 0.5:
+            # the deviation grows like h^2: integrate the sensitivities at
+            # once when the last trial predicts that this one is accepted
+            if 0 < self._ratio * (h / self._h_last) ** 2 < EXP_LIKELY:
                 trial = flow.at(p_new)
                 dev = np.linalg.norm(trial.e - e_pred)
             else:
                 trial = None
                 dev = np.linalg.norm(flow.error(p_new) - e_pred)
+            self._ratio, self._h_last = dev / tol if tol > 0 else 0.0, h
             if dev <= tol:
                 break
             self.h = h * EXP_SHRINK
-        full = h == self.h
-        self._ratio, self._h_last = (dev / tol if tol > 0 else 0.0), h
-        self.h = h * EXP_GROW if full else self.h
+        if h == self.h:   # a full step (not cut short by theta_max)
+            self.h = h * EXP_GROW
         self.theta_old, self.step_h = self.theta, h
         self.point = trial if trial is not None else flow.at(p_new)
         self.theta, self.p = self.theta + h, self.point.p
@@ -343,6 +358,34 @@ class Exponential(Stepper):
             lambda s: np.linalg.norm(self.flow.error(self._move(s)[0])),
             0.0, self.step_h, self.err_old, self.point.err, tol)
         return self.theta_old + s, self._move(s)[0]
+
+
+@numba.njit(cache=True)
+def _eig_move(p, G, V, lam, ve, gs):
+    """The frozen linear flow over gamma h = gs, in the eigenbasis of M.
+
+    Returns (p(h), e(h), phi) with phi = phi1(-gs lam) = (1 - e^-x) / x,
+    x = gs lam (and its limit 1 - x/2 near x = 0); see :class:`Exponential`.
+    """
+    r, size = lam.size, p.size
+    w, z, phi = np.empty(r), np.empty(r), np.empty(r)
+    for i in range(r):
+        x = gs * lam[i]
+        ex = np.exp(-x)
+        phi[i] = (1.0 - ex) / x if x > 1e-8 else 1.0 - 0.5 * x
+        w[i], z[i] = phi[i] * ve[i], ex * ve[i]
+    u, e = np.zeros(r), np.zeros(r)
+    for i in range(r):
+        for j in range(r):
+            u[i] += V[i, j] * w[j]
+            e[i] += V[i, j] * z[j]
+    p_new = p.copy()
+    for k in range(size):
+        acc = 0.0
+        for i in range(r):
+            acc += G[k, i] * (gs * u[i])
+        p_new[k] -= acc
+    return p_new, e, phi
 
 
 class _RK23(ScipyStepper):
