@@ -16,6 +16,7 @@ parts:
       - file: notebooks/08_convergence_atlas
       - file: notebooks/09_robust_variants_and_peers
       - file: notebooks/10_truncation_motion_second_robot
+      - file: notebooks/11_peers_casadi_ompl
   - caption: Reproduction
     chapters:
       - file: book/reproduction

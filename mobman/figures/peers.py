@@ -73,11 +73,12 @@ def peer_motions_figure(motions, goal=(0.0, 0.0), title=None):
     pts = [np.asarray(goal, float)[None, :]]
     for i, (name, (t, q, u)) in enumerate(motions.items()):
         q = np.asarray(q, float)
-        ax.plot(q[:, 0], q[:, 1], color=f"C{i}", label=name)
+        style = ("-", "--", "-.", ":")[i % 4]
+        ax.plot(q[:, 0], q[:, 1], style, color=f"C{i}", label=name)
         pts.append(q[:, :2])
         if u is not None:
             u = np.asarray(u, float)
-            bx.plot(t, np.sum(u ** 2, axis=1), color=f"C{i}", label=name,
+            bx.plot(t, np.sum(u ** 2, axis=1), style, color=f"C{i}", label=name,
                     drawstyle="steps-post" if len(t) < 100 else "default")
     q0 = np.asarray(next(iter(motions.values()))[1], float)[0]
     ax.plot(*q0[:2], "ko", label="start")

@@ -18,7 +18,7 @@ from . import ompl as _ompl
 from ._cache import run_cached
 
 __all__ = ["CASADI_COLUMNS", "OMPL_COLUMNS", "casadi_batch", "ompl_batch",
-           "casadi_atlas", "ompl_atlas", "coefficients"]
+           "casadi_atlas", "ompl_atlas", "coefficients", "beside_flows"]
 
 _P = [f"p{i}" for i in range(13)]
 #: Columns of :func:`casadi_atlas`'s table (p0..p12: the final coefficients).
@@ -116,3 +116,38 @@ def ompl_atlas(radii, angles, planners=("KPIECE1", "RRT"), tol=paper.TOL,
 def coefficients(table):
     """The final coefficients p of a CasADi table, shape (rows, 13)."""
     return table[_P].to_numpy(dtype=float)
+
+
+def beside_flows(sweep, table, objective="min_energy"):
+    """One row per start: each flow's and IPOPT's outcome and cost.
+
+    Parameters
+    ----------
+    sweep : pandas.DataFrame
+        A :func:`mobman.atlas.sweep` table (heading 0) on the same grid.
+    table : pandas.DataFrame
+        A :func:`casadi_atlas` table.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Indexed by (radius, angle): ``<algorithm>`` (converged),
+        ``<algorithm> njev`` for each flow, then ``ipopt``,
+        ``ipopt iterations`` and ``ipopt seconds``.
+    """
+    flows = sweep[np.isclose(sweep.heading, 0.0)]
+    ok = flows.pivot_table(index=["radius", "angle"], columns="algorithm",
+                           values="converged", aggfunc="first").astype(bool)
+    njev = flows.pivot_table(index=["radius", "angle"], columns="algorithm",
+                             values="njev", aggfunc="first")
+    njev.columns = [f"{c} njev" for c in njev.columns]
+    ip = table[table.algorithm == objective].set_index(["radius", "angle"])
+    out = ok.join(njev)
+    out["ipopt"] = ip.converged.reindex(out.index)
+    out["ipopt iterations"] = ip.iterations.reindex(out.index)
+    out["ipopt seconds"] = ip.seconds.reindex(out.index)
+    if out["ipopt"].isna().any():
+        raise ValueError("the sweep and the CasADi table are not on the "
+                         "same grid of starts")
+    out["ipopt"] = out["ipopt"].astype(bool)
+    return out

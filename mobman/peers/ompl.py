@@ -177,8 +177,8 @@ def plan_ompl(q0, planner="KPIECE1", budget=BUDGET, seed=SEED, tol=paper.TOL,
     spent), ``setup_seconds``, ``error_final`` (||k(q, x) - y_d|| at the
     path's end with the goal joints), ``energy`` (sum of duration * |u|^2),
     ``path_length`` (of the platform in the plane), ``duration`` (the free
-    final time), ``x`` (the joints), ``path`` (DataFrame-ready arrays:
-    time and posture at every RK4 substep) and ``seed`` (the process's
+    final time), ``x`` (the joints), ``path`` (arrays ``t``, ``q``, ``u``:
+    time, posture and control at every RK4 substep) and ``seed`` (the process's
     OMPL seed, set by the first call).
     """
     ob, oc = require("ompl.base"), require("ompl.control")
@@ -209,7 +209,7 @@ def plan_ompl(q0, planner="KPIECE1", budget=BUDGET, seed=SEED, tol=paper.TOL,
         return {**out, "success": False,
                 "message": f"no solution within {budget:g} s"}
     path = ss.getSolutionPath()
-    q, t, energy = [list(q0)], [0.0], 0.0
+    q, t, us, energy = [list(q0)], [0.0], [], 0.0
     for i in range(path.getControlCount()):
         c, d = path.getControl(i), path.getControlDuration(i)
         u = (c[0], c[1])
@@ -217,7 +217,9 @@ def plan_ompl(q0, planner="KPIECE1", budget=BUDGET, seed=SEED, tol=paper.TOL,
         n0 = len(q)
         _car_rk4(q[-1], u, d, keep=q)
         t += list(t[-1] + d * np.arange(1, len(q) - n0 + 1) / (len(q) - n0))
+        us += [u] * (len(q) - n0)
     q = np.array(q)
+    us = np.array(us + us[-1:]) if us else np.zeros((1, 2))
     x = goal_joints(q[-1], l2, l3, yd)
     err = float(np.linalg.norm(paper.robot().arm.value(q[-1], x) - yd))
     msg = (f"solved in {out['seconds']:.2f} s" if exact else
@@ -226,4 +228,4 @@ def plan_ompl(q0, planner="KPIECE1", budget=BUDGET, seed=SEED, tol=paper.TOL,
             "energy": float(energy),
             "path_length": float(np.sum(np.hypot(*np.diff(q[:, :2], axis=0).T))),
             "duration": float(t[-1]), "x": x,
-            "path": {"t": np.array(t), "q": q}}
+            "path": {"t": np.array(t), "q": q, "u": us}}

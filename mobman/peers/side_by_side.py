@@ -25,7 +25,7 @@ from .least_squares import PEERS, least_squares_run
 
 __all__ = ["CASADI", "OMPL", "COLUMNS", "compare", "summary",
            "energy_and_length", "PeerUnavailableWarning", "compare_batch",
-           "compare_cached"]
+           "compare_cached", "motions"]
 
 #: CasADi rows: method name -> what is solved.
 CASADI = {"casadi min_energy": "coefficients, min ||p||^2",
@@ -282,3 +282,44 @@ def compare_cached(starts=tuple(paper.START_POINTS), tol=paper.TOL,
     table["p"] = [None if np.isnan(p).all() else p for p in ps]
     table.attrs.update(flat.attrs)
     return table
+
+
+def motions(start="P", table=None, budget=_ompl.BUDGET, seed=_ompl.SEED,
+            planner="KPIECE1"):
+    """Motions of mobman pinv, CasADi min-energy, multiple shooting, OMPL.
+
+    Returns a dict label -> (t, q, u) for
+    :func:`mobman.figures.peer_motions_figure`. The CasADi coefficients
+    are taken from `table` (a :func:`compare` table) when given, else
+    solved; multiple shooting and OMPL are solved here (OMPL's path
+    depends on the machine's speed only through the budget).
+    """
+    kin, q0 = paper.kinematics(start), paper.start_posture(start)
+    p0 = paper.initial_configuration()
+    t = np.linspace(0.0, kin.T, kin.steps + 1)
+
+    def coefficient_motion(p):
+        lam, _ = kin.split(p)
+        traj = kin.trajectory(p)
+        return t, traj[list(kin.robot.platform.states)].to_numpy(), \
+            kin.basis.control(lam, t)
+
+    out = {"mobman pinv": coefficient_motion(
+        plan(kin, p0, paper.YD, algorithm="pinv").p)}
+    row = None if table is None else table[
+        (table.start == start) & (table.method == "casadi min_energy")]
+    if row is not None and len(row) and row.p.iloc[0] is not None:
+        p = row.p.iloc[0]
+    else:
+        p = _casadi.coefficient_solver("min_energy")(q0, p0)["p"]
+    out["CasADi min ||p||^2"] = coefficient_motion(p)
+    ms = _casadi.multiple_shooting_solver()(q0, p0)
+    ts, qs = _casadi.shooting_path(q0, ms["controls"])
+    k = np.minimum((ts * ms["controls"].shape[1]).astype(int),
+                   ms["controls"].shape[1] - 1)
+    out["multiple shooting"] = (ts, qs, ms["controls"][:, k].T)
+    r = _ompl.plan_ompl(q0, planner, budget=budget, seed=seed)
+    if "path" in r:
+        out[f"OMPL {planner}"] = (r["path"]["t"], r["path"]["q"],
+                                  r["path"]["u"])
+    return out
