@@ -198,8 +198,9 @@ def square_batch(tasks, settings):
     return [(t[0], t[0] ** 2 * settings["k"]) for t in tasks]
 
 
-def _run(folder, tasks=((1.0,), (2.0,), (3.0,)), k=1.0):
-    return _cache.run_cached(square_batch, list(tasks), {"k": k},
+def _run(folder, tasks=((1.0,), (2.0,), (3.0,)), k=1.0,
+         run=_cache.standin_run_cached):
+    return run(square_batch, list(tasks), {"k": k},
                              ["a", "b"], {"a": float, "b": float},
                              name="test", executor=_cache.SerialExecutor(),
                              progress=False, cache_dir=folder)
@@ -236,6 +237,15 @@ def test_run_cached_warns_when_it_cannot_write(tmp_path, monkeypatch):
     with pytest.warns(UserWarning, match="could not write"):
         t = _run(blocker / "sub")
     assert list(t.b) == [1.0, 4.0, 9.0]
+
+
+def test_the_run_cached_in_use_computes_then_loads(tmp_path, monkeypatch):
+    # whichever run_cached the grids use (the atlas's, else the stand-in)
+    monkeypatch.delenv("MOBMAN_ATLAS_WRITE_DIR", raising=False)
+    first = _run(tmp_path, run=_cache.run_cached)
+    again = _run(tmp_path, run=_cache.run_cached)
+    assert not first.attrs["loaded"] and again.attrs["loaded"]
+    assert list(again.b) == [1.0, 4.0, 9.0]
 
 
 def test_casadi_atlas_rows_check_with_the_kernel(tmp_path):

@@ -1,10 +1,11 @@
-"""Private stand-in for ``mobman.atlas.run_cached`` (contracts.md item 3).
+"""``run_cached`` for the peers' grids, and a serial executor.
 
-Same signature and behaviour as the function the atlas module is getting:
-tasks in batches on any executor, a table validated on load (row count,
-columns, dtypes, content hash), every bad file a miss, a warning and the
-table when it cannot be written, ``attrs`` as :func:`mobman.atlas.sweep`.
-At merge it is replaced by the atlas's own ``run_cached``.
+``run_cached`` is :func:`mobman.atlas.run_cached` (contracts.md item 3)
+when the atlas module has it, else the private stand-in below with the
+same signature and behaviour: tasks in batches on any executor, a table
+validated on load (row count, columns, dtypes, content hash), every bad
+file a miss, a warning and the table when it cannot be written, ``attrs``
+as :func:`mobman.atlas.sweep`.
 """
 
 import concurrent.futures as cf
@@ -67,8 +68,9 @@ def _load(csv, meta, parameters, n, columns, dtypes):
         return None
 
 
-def run_cached(worker, tasks, settings, columns, dtypes, *, name="atlas",
-               executor=None, progress=True, cache_dir=None):
+def standin_run_cached(worker, tasks, settings, columns, dtypes, *,
+                       name="atlas", executor=None, progress=True,
+                       cache_dir=None):
     """Rows ``worker(batch, settings)`` for every task, cached in a folder."""
     tasks = [list(t) for t in tasks]
     parameters = {"name": name, "worker": f"{worker.__module__}.{worker.__name__}",
@@ -126,3 +128,9 @@ def run_cached(worker, tasks, settings, columns, dtypes, *, name="atlas",
                           stacklevel=2)
     table.attrs.update(parameters=parameters, loaded=False, seconds=seconds)
     return table
+
+
+try:
+    from ..atlas import run_cached
+except ImportError:       # an atlas module without it: the stand-in
+    run_cached = standin_run_cached

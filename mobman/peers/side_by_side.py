@@ -75,7 +75,8 @@ def _coefficient_row(kin, start, method, p, seconds, message, tol, ok=True,
                 path_length=length, p=p, **more)
 
 
-def _available(names, package, table):
+def _available(names, package):
+    """(names to run, {skipped name: reason}) for an optional package."""
     reason = missing(package)
     if reason is None or not names:
         return list(names), {}
@@ -127,8 +128,8 @@ def compare(starts=tuple(paper.START_POINTS), algorithms=paper.ALGORITHMS,
         check_choice(name, "casadi method", CASADI)
     for name in ompl:
         check_choice(name, "ompl method", OMPL)
-    casadi, skipped = _available(casadi, "casadi", CASADI)
-    ompl, more = _available(ompl, "ompl", OMPL)
+    casadi, skipped = _available(casadi, "casadi")
+    ompl, more = _available(ompl, "ompl")
     skipped.update(more)
     plan_options.setdefault("tol", tol)
     p0 = paper.initial_configuration()
