@@ -112,9 +112,12 @@ def compare(starts=tuple(paper.START_POINTS), algorithms=paper.ALGORITHMS,
     pandas.DataFrame
         Columns :data:`COLUMNS`, one row per (start, method): ``converged``
         (||e|| < tol, checked by mobman's kernel for coefficient-space
-        methods), ``message``, ``error_final``, ``evaluations`` (Jacobian
-        evaluations: the flows' and least_squares' as in notebook 09,
-        IPOPT's constraint Jacobians), ``iterations`` (IPOPT), ``seconds``
+        methods), ``message``, ``error_final``, ``evaluations`` and
+        ``jacobians`` (the flows' Jacobian integrations in both;
+        least_squares' residuals plus Jacobians, and Jacobians, as in
+        notebook 09; IPOPT's constraint, constraint-Jacobian and Hessian
+        evaluations, and constraint Jacobians; none for OMPL),
+        ``iterations`` (IPOPT), ``seconds``
         (the solve, warm), ``setup_seconds`` (CasADi's symbolic set-up,
         OMPL's problem set-up), ``norm_p`` (the norm (2) of the result),
         ``energy`` (integral of |u|^2), ``path_length`` (platform, in the
