@@ -33,6 +33,8 @@ NB_CACHE   := $(abspath $(BUILD)/.jupyter_cache)
 NBVAL_CACHE ?= $(NB_CACHE)
 TIMINGS    := $(BUILD)/timings
 NOTEBOOKS  := $(sort $(wildcard notebooks/*.ipynb))
+# the book's MyST text notebooks (pages with code cells, e.g. the reproduction report)
+TEXT_NOTEBOOKS := $(shell grep -l '^kernelspec:' book/*.md 2>/dev/null)
 VERSION     = $(shell sed -nE 's/^version = "(.*)"/\1/p' pyproject.toml)
 RERUN_TGZ   = $(EXTRA)/mobman-rerun-$(VERSION).tar.gz
 export MOBMAN_ATLAS_WRITE_DIR := $(abspath $(BUILD)/atlas)
@@ -120,7 +122,7 @@ book: $(STAMP) book/cite.md $(BUILD)/static/mathjax/es5/tex-mml-chtml.js ## exec
 	$(BIN)/python -m mobman.provenance --json $(EXTRA)/provenance.json --markdown $(BUILD)/build-record.md
 	$(BIN)/python book/make_rerun_archive.py --out $(EXTRA)
 	@$(call time_step,compile,$(BIN)/python book/timings.py --warm)
-	@$(call time_step,execute,$(KERNEL_ENV) $(BIN)/python notebooks/execute.py -j $(JOBS) --cache $(NB_CACHE) $(NOTEBOOKS))
+	@$(call time_step,execute,$(KERNEL_ENV) $(BIN)/python notebooks/execute.py -j $(JOBS) --cache $(NB_CACHE) $(NOTEBOOKS) $(TEXT_NOTEBOOKS))
 	@$(call time_step,sphinx,$(KERNEL_ENV) $(JB_BUILD))
 	$(BIN)/python book/offline.py $(BOOK_OUT)
 	@echo "book: $(BOOK_OUT)/index.html"

@@ -88,26 +88,66 @@ def store(cache, nb, path, seconds):
         check_validity=False, overwrite=True)
 
 
+def stored_seconds(path):
+    """Seconds the stored execution of `path` took (nbclient's cell timing metadata; 0 if none).
+
+    Used only to start the longest notebooks first, so two workers finish together.
+    """
+    from datetime import datetime
+
+    total = 0.0
+    for cell in read(path).cells:
+        ex = cell.get("metadata", {}).get("execution", {})
+        try:
+            a, b = (datetime.fromisoformat(ex[k].replace("Z", "+00:00"))
+                    for k in ("iopub.execute_input", "shell.execute_reply"))
+        except (KeyError, ValueError, AttributeError):
+            continue
+        total += max(0.0, (b - a).total_seconds())
+    return total
+
+
+def read(path):
+    """A notebook: an .ipynb file, or a MyST Markdown text notebook (read as myst-nb does)."""
+    path = Path(path)
+    if path.suffix == ".md":
+        from myst_nb.core.read import read_myst_markdown_notebook
+
+        return read_myst_markdown_notebook(path.read_text(encoding="utf-8"),
+                                           add_source_map=True)
+    return nbformat.read(path, as_version=4)
+
+
 def execute(path, cache_dir=None):
     """Execute one notebook; return (path, seconds, status).
 
-    status is "executed", "cached" (nothing to do) or "error: ..." .
+    status is "executed", "cached" (nothing to do), "skipped: ..." or "error: ...".
+    Into a cache, the outputs are put into the notebook as read, so that its
+    cache key (code cells with their metadata) is the one the book build looks up.
     """
+    import copy
+
     from nbclient import NotebookClient
 
     path = Path(path)
-    nb = nbformat.read(path, as_version=4)
+    nb = read(path)
     cache = open_cache(cache_dir) if cache_dir else None
+    if cache is None and path.suffix != ".ipynb":
+        return str(path), 0.0, "skipped: a text notebook stores no outputs"
     if cache is not None and is_cached(cache, nb):
         return str(path), 0.0, "cached"
+    run = copy.deepcopy(nb) if cache is not None else nb
     t0 = time.perf_counter()
     try:
-        NotebookClient(nb, timeout=600, kernel_name="python3",
+        NotebookClient(run, timeout=600, kernel_name="python3",
                        resources={"metadata": {"path": str(path.parent)}}).execute()
     except Exception as exc:  # noqa: BLE001 - reported as a status, the run goes on
         return str(path), time.perf_counter() - t0, f"error: {type(exc).__name__}: {exc}"
     seconds = time.perf_counter() - t0
     if cache is not None:
+        for cell, done in zip(nb.cells, run.cells):
+            if cell.cell_type == "code":
+                cell.outputs, cell.execution_count = done.outputs, done.execution_count
         store(cache, nb, path, seconds)
     else:
         nbformat.write(nb, path)
@@ -131,7 +171,8 @@ def main(argv=None):
     t0 = time.perf_counter()
     failed = 0
     with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
-        jobs = [pool.submit(execute, p, args.cache) for p in args.notebooks]
+        order = sorted(args.notebooks, key=stored_seconds, reverse=True)  # longest first
+        jobs = [pool.submit(execute, p, args.cache) for p in order]
         for job in jobs:
             name, seconds, status = job.result()
             failed += status.startswith("error")
