@@ -94,19 +94,22 @@ lock: ## re-resolve and rewrite environment/requirements.lock from a temporary v
 	environment/make_lock.sh $(PYTHON) $(LOCK) $(LOCK_SPEC)
 
 # --- checks ----------------------------------------------------------------
-test: unit nbval ## unit tests, then notebooks against their stored outputs (nbval)
+# `make test` is one pytest session over the unit tests and the notebooks, so that
+# pytest-xdist keeps both cores busy until the end (--dist loadfile: one notebook's
+# cells stay in one kernel, on one worker).
+test: $(STAMP) ## unit tests and every notebook's stored outputs against a fresh run (nbval)
+	$(BIN)/python notebooks/execute.py --cache $(NB_CACHE)
+	@$(call time_step,compile,$(BIN)/python book/timings.py --warm)
+	@$(call time_step,test,$(KERNEL_ENV) MOBMAN_NB_CACHE=$(NBVAL_CACHE) $(NBVAL) $(XDIST) \
+	  $(if $(XDIST),--dist loadfile) tests $(NOTEBOOKS))
 
 unit: $(STAMP) ## unit tests only
 	@$(call time_step,unit-tests,MPLBACKEND=Agg $(BIN)/python -m pytest $(XDIST) -p no:cacheprovider tests)
 
-nbval: $(STAMP) ## every notebook's stored outputs against a fresh run (kept for the book)
-ifneq ($(NOTEBOOKS),)
+nbval: $(STAMP) ## only the notebooks against their stored outputs (NB=... for some)
 	$(BIN)/python notebooks/execute.py --cache $(NB_CACHE)
 	@$(call time_step,compile,$(BIN)/python book/timings.py --warm)
 	@$(call time_step,nbval,$(KERNEL_ENV) MOBMAN_NB_CACHE=$(NBVAL_CACHE) $(NBVAL) $(XDIST) $(if $(XDIST),--dist loadfile) $(or $(NB),$(NOTEBOOKS)))
-else
-	@echo "no notebooks in notebooks/: nbval step skipped"
-endif
 
 check-portability: $(STAMP) ## nbval under 1 and 2 BLAS threads and other OpenBLAS kernels
 	environment/check_portability.sh $(or $(NB),$(NOTEBOOKS))

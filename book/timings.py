@@ -19,7 +19,7 @@ import sys
 import time
 from pathlib import Path
 
-ORDER = ["install", "compile", "execute", "sphinx", "unit-tests", "nbval", "check-book"]
+ORDER = ["install", "compile", "execute", "sphinx", "test", "unit-tests", "nbval", "check-book"]
 
 
 def warm() -> float:
