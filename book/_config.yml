@@ -20,7 +20,6 @@ exclude_patterns:
   - book/AUTHORING.md
   - book/_static
   - environment
-  - figures
   - mobman
   - tests
   - README.md
