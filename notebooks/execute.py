@@ -67,6 +67,7 @@ def open_cache(path, root=ROOT):
         path.mkdir(parents=True, exist_ok=True)
         cache = get_cache(str(path))
         stamp.write_text(want + "\n")
+    cache.list_cache_records()  # creates the database now, not in racing workers
     return cache
 
 
