@@ -13,6 +13,7 @@ aborted (and host names resolving nowhere).  For each page it checks that
   reader sees (code blocks excepted);
 - every ``<img>`` loaded (``naturalWidth > 0``);
 - the console shows no error and no script raised;
+- the page's download menu leads to the "Rerun this book" page;
 
 and saves a full-page screenshot under ``--screenshots`` for a person to look at.
 Exit status 1 on any failure, or if Chromium is missing (with the line that
@@ -39,7 +40,9 @@ SKIP_DIRS = {"_static", "_sources", "_downloads", "_images", "figures", ".doctre
 # Run in the page after load: wait for MathJax, then report what a reader sees.
 INSPECT = """async () => {
   const out = {mathjax: typeof window.MathJax !== "undefined", math: 0, untypeset: [],
-               raw: [], images: 0, broken: []};
+               raw: [], images: 0, broken: [], rerun: true};
+  const menu = document.querySelector(".dropdown-download-buttons");
+  if (menu) out.rerun = !!menu.querySelector('a[href$="book/rerun.html"]');
   if (out.mathjax && MathJax.startup && MathJax.startup.promise) {
     await MathJax.startup.promise;
   }
@@ -153,6 +156,8 @@ def main(argv=None) -> int:
             problems += [f"{rel}: raw TeX in the text: {t!r}" for t in f["raw"]]
             problems += [f"{rel}: image did not load: {s}" for s in f["broken"]]
             problems += [f"{rel}: console error: {m}" for m in f["console"]]
+            if not f["rerun"]:
+                problems.append(f"{rel}: the download menu does not lead to the rerun page")
         browser.close()
     print(f"check-book: {len(pages)} pages, {totals['math']} math spans, "
           f"{totals['images']} images, {len(problems)} problems "
