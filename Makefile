@@ -45,7 +45,7 @@ KERNEL_ENV := env -u MPLBACKEND JUPYTER_PATH=$(abspath $(VENV)/share/jupyter) \
 # The book's source root is the repository root, so notebooks/ is used in place.
 JB_BUILD := $(BIN)/jupyter-book build . --config book/_config.yml --toc book/_toc.yml \
             --path-output book --all -W -n
-NBVAL := $(BIN)/python -m pytest --nbval --nbval-current-env -p no:cacheprovider \
+NBVAL := $(BIN)/python -m pytest --nbval --nbval-current-env -p no:cacheprovider --durations=12 \
          --nbval-sanitize-with environment/nbval-sanitize.cfg --nbval-cell-timeout=600
 XDIST = $(if $(filter-out 0 1,$(JOBS)),-n $(JOBS))
 # `time_step NAME command...`: run it, append "NAME seconds" to $(TIMINGS)
