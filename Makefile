@@ -33,6 +33,8 @@ NB_CACHE   := $(abspath $(BUILD)/.jupyter_cache)
 NBVAL_CACHE ?= $(NB_CACHE)
 TIMINGS    := $(BUILD)/timings
 NOTEBOOKS  := $(sort $(wildcard notebooks/*.ipynb))
+# the book's MyST text notebooks (pages with code cells, e.g. the reproduction report)
+TEXT_NOTEBOOKS := $(shell grep -l '^kernelspec:' book/*.md 2>/dev/null)
 VERSION     = $(shell sed -nE 's/^version = "(.*)"/\1/p' pyproject.toml)
 RERUN_TGZ   = $(EXTRA)/mobman-rerun-$(VERSION).tar.gz
 export MOBMAN_ATLAS_WRITE_DIR := $(abspath $(BUILD)/atlas)
@@ -43,7 +45,7 @@ KERNEL_ENV := env -u MPLBACKEND JUPYTER_PATH=$(abspath $(VENV)/share/jupyter) \
 # The book's source root is the repository root, so notebooks/ is used in place.
 JB_BUILD := $(BIN)/jupyter-book build . --config book/_config.yml --toc book/_toc.yml \
             --path-output book --all -W -n
-NBVAL := $(BIN)/python -m pytest --nbval --nbval-current-env -p no:cacheprovider \
+NBVAL := $(BIN)/python -m pytest --nbval --nbval-current-env -p no:cacheprovider --durations=12 \
          --nbval-sanitize-with environment/nbval-sanitize.cfg --nbval-cell-timeout=600
 XDIST = $(if $(filter-out 0 1,$(JOBS)),-n $(JOBS))
 # `time_step NAME command...`: run it, append "NAME seconds" to $(TIMINGS)
@@ -92,19 +94,22 @@ lock: ## re-resolve and rewrite environment/requirements.lock from a temporary v
 	environment/make_lock.sh $(PYTHON) $(LOCK) $(LOCK_SPEC)
 
 # --- checks ----------------------------------------------------------------
-test: unit nbval ## unit tests, then notebooks against their stored outputs (nbval)
+# `make test` is one pytest session over the unit tests and the notebooks, so that
+# pytest-xdist keeps both cores busy until the end (--dist loadfile: one notebook's
+# cells stay in one kernel, on one worker).
+test: $(STAMP) ## unit tests and every notebook's stored outputs against a fresh run (nbval)
+	$(BIN)/python notebooks/execute.py --cache $(NB_CACHE)
+	@$(call time_step,compile,$(BIN)/python book/timings.py --warm)
+	@$(call time_step,test,$(KERNEL_ENV) MOBMAN_NB_CACHE=$(NBVAL_CACHE) $(NBVAL) $(XDIST) \
+	  $(if $(XDIST),--dist loadfile) tests $(NOTEBOOKS))
 
 unit: $(STAMP) ## unit tests only
 	@$(call time_step,unit-tests,MPLBACKEND=Agg $(BIN)/python -m pytest $(XDIST) -p no:cacheprovider tests)
 
-nbval: $(STAMP) ## every notebook's stored outputs against a fresh run (kept for the book)
-ifneq ($(NOTEBOOKS),)
+nbval: $(STAMP) ## only the notebooks against their stored outputs (NB=... for some)
 	$(BIN)/python notebooks/execute.py --cache $(NB_CACHE)
 	@$(call time_step,compile,$(BIN)/python book/timings.py --warm)
 	@$(call time_step,nbval,$(KERNEL_ENV) MOBMAN_NB_CACHE=$(NBVAL_CACHE) $(NBVAL) $(XDIST) $(if $(XDIST),--dist loadfile) $(or $(NB),$(NOTEBOOKS)))
-else
-	@echo "no notebooks in notebooks/: nbval step skipped"
-endif
 
 check-portability: $(STAMP) ## nbval under 1 and 2 BLAS threads and other OpenBLAS kernels
 	environment/check_portability.sh $(or $(NB),$(NOTEBOOKS))
@@ -120,7 +125,7 @@ book: $(STAMP) book/cite.md $(BUILD)/static/mathjax/es5/tex-mml-chtml.js ## exec
 	$(BIN)/python -m mobman.provenance --json $(EXTRA)/provenance.json --markdown $(BUILD)/build-record.md
 	$(BIN)/python book/make_rerun_archive.py --out $(EXTRA)
 	@$(call time_step,compile,$(BIN)/python book/timings.py --warm)
-	@$(call time_step,execute,$(KERNEL_ENV) $(BIN)/python notebooks/execute.py -j $(JOBS) --cache $(NB_CACHE) $(NOTEBOOKS))
+	@$(call time_step,execute,$(KERNEL_ENV) $(BIN)/python notebooks/execute.py -j $(JOBS) --cache $(NB_CACHE) $(NOTEBOOKS) $(TEXT_NOTEBOOKS))
 	@$(call time_step,sphinx,$(KERNEL_ENV) $(JB_BUILD))
 	$(BIN)/python book/offline.py $(BOOK_OUT)
 	@echo "book: $(BOOK_OUT)/index.html"
