@@ -33,6 +33,8 @@ NB_CACHE   := $(abspath $(BUILD)/.jupyter_cache)
 NBVAL_CACHE ?= $(NB_CACHE)
 TIMINGS    := $(BUILD)/timings
 NOTEBOOKS  := $(sort $(wildcard notebooks/*.ipynb))
+# xdist hands out files in this order: the long "beyond the paper" notebooks first
+NOTEBOOKS_HEAVY_FIRST := $(shell printf '%s\n' $(NOTEBOOKS) | sort -r)
 # the book's MyST text notebooks (pages with code cells, e.g. the reproduction report)
 TEXT_NOTEBOOKS := $(shell grep -l '^kernelspec:' book/*.md 2>/dev/null)
 VERSION     = $(shell sed -nE 's/^version = "(.*)"/\1/p' pyproject.toml)
@@ -101,7 +103,7 @@ test: $(STAMP) ## unit tests and every notebook's stored outputs against a fresh
 	$(BIN)/python notebooks/execute.py --cache $(NB_CACHE)
 	@$(call time_step,compile,$(BIN)/python book/timings.py --warm)
 	@$(call time_step,test,$(KERNEL_ENV) MOBMAN_NB_CACHE=$(NBVAL_CACHE) $(NBVAL) $(XDIST) \
-	  $(if $(XDIST),--dist loadfile) tests $(NOTEBOOKS))
+	  $(if $(XDIST),--dist loadfile) $(NOTEBOOKS_HEAVY_FIRST) tests)
 
 unit: $(STAMP) ## unit tests only
 	@$(call time_step,unit-tests,MPLBACKEND=Agg $(BIN)/python -m pytest $(XDIST) -p no:cacheprovider tests)
