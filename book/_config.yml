@@ -92,3 +92,6 @@ sphinx:
     # archive, copied to the root of the HTML output
     html_extra_path: [book/_build/extra]
     bibtex_reference_style: author_year
+    # nbval's fresh run (which the book reuses) keeps each stdout chunk apart; nbclient
+    # merges them. Merge here too, so both render alike.
+    nb_merge_streams: true
