@@ -93,3 +93,6 @@ sphinx:
     html_extra_path: [book/_build/extra]
     # in-text citations carry the same labels as the reference list, e.g. [TJ02]
     bibtex_reference_style: label
+    # nbval's fresh run (which the book reuses) keeps each stdout chunk apart; nbclient
+    # merges them. Merge here too, so both render alike.
+    nb_merge_streams: true
