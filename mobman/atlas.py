@@ -52,7 +52,8 @@ from .errors import CacheWarning, check_choice, check_positive, check_vector
 from .io import write_bytes
 from .kinematics import EndogenousKinematics
 
-__all__ = ["sweep", "run_cached", "polar_grid", "fingerprint", "run_batch",
+__all__ = ["sweep", "run_cached", "polar_grid", "fingerprint", "source_files",
+           "run_batch",
            "ATLAS_OPTIONS", "COLUMNS", "DTYPES", "PRESENTATIONAL",
            "WRITE_DIR_VARIABLE"]
 
@@ -97,21 +98,35 @@ def polar_grid(radii=50, angles=50, r_min=1.0, r_max=8.0):
             np.linspace(0.0, 2 * np.pi, na, endpoint=False))
 
 
-def fingerprint(worker=None):
+def source_files(root=None):
+    """Paths (relative, sorted) of the package's files in the fingerprint.
+
+    Every ``.py`` file under `root` (default: the installed package)
+    except those that :data:`PRESENTATIONAL` names.
+    """
+    root = Path(root) if root is not None else Path(__file__).parent
+    names = sorted(p.relative_to(root).as_posix() for p in root.rglob("*.py"))
+    return [n for n in names
+            if not any(n == rule or (rule.endswith("/") and n.startswith(rule))
+                       for rule in PRESENTATIONAL)]
+
+
+def fingerprint(worker=None, root=None):
     """Hash of the code that determines the tables: 16 hex digits.
 
-    Every ``.py`` file of the package (sorted by path) except those of
-    :data:`PRESENTATIONAL`, mobman's version and, for a `worker` defined
-    outside the package, the source of the worker's module.
+    Parameters
+    ----------
+    worker : callable, optional
+        For a worker defined outside the package, the source of its
+        module is hashed too.
+    root : Path, optional
+        Package folder (default: the installed package); see
+        :func:`source_files`.
     """
-    root = Path(__file__).parent
+    root = Path(root) if root is not None else Path(__file__).parent
     h = hashlib.sha256(__version__.encode())
-    for path in sorted(root.rglob("*.py")):
-        rel = path.relative_to(root).as_posix()
-        if any(rel == rule or (rule.endswith("/") and rel.startswith(rule))
-               for rule in PRESENTATIONAL):
-            continue
-        h.update(rel.encode() + b"\0" + path.read_bytes())
+    for rel in source_files(root):
+        h.update(rel.encode() + b"\0" + (root / rel).read_bytes())
     module = getattr(worker, "__module__", None)
     if module is not None and module.split(".")[0] != __name__.split(".")[0]:
         h.update(f"worker {module}.{worker.__qualname__}\0".encode())

@@ -21,8 +21,8 @@ import re
 import secrets
 from pathlib import Path
 
-__all__ = ["atomic_write", "write_bytes", "check_writable", "save_figure", "sweep_temporary",
-           "TEMP_PATTERN", "FIXED_METADATA"]
+__all__ = ["atomic_write", "write_bytes", "check_writable", "save_figure",
+           "sweep_temporary", "TEMP_PATTERN", "FIXED_METADATA"]
 
 #: Names of mobman's temporary files; group 1 is the writer's process id.
 TEMP_PATTERN = re.compile(r"^\..+\.mobman-(\d+)-[0-9a-f]+\.tmp$")

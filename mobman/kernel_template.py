@@ -5,9 +5,11 @@ copies its text into a small module per platform, next to an import of the
 platform's ``fields`` function, so that numba compiles one kernel per model
 and caches it on disk. (numba keys its cache on the source file, so each
 model needs a file of its own.) The name ``fields`` is that global; the
-header also fixes the model's sizes ``N_`` (posture) and ``M_`` (controls).
-The number of basis functions, ``nb = lam.shape[1]``, is a run-time size,
-so one compiled kernel serves every number of harmonics.
+header also fixes the model's sizes ``N_`` (posture) and ``M_`` (controls),
+and ``NB_``: either 0, and the number of basis functions ``nb =
+lam.shape[1]`` is a run-time size (one compiled kernel serves every number
+of harmonics), or the fixed number of basis functions of a kernel
+specialised to it (see :data:`mobman.kernel.SPECIALISE_NB`).
 
 The state kernels are compiled eagerly for one signature, :data:`STATE_SIG`
 (read-only arrays accept writable ones, and ``'A'`` layouts accept any
@@ -44,7 +46,8 @@ STATE_SIG = (_VEC, _VEC, _MAT, _GRID, numba.float64)
 
 @numba.njit(inline="always")
 def _rk4(c, q0, lam, phi, h, Y0, forced, store, ncol):
-    n, m, nb = N_, M_, lam.shape[1]
+    n, m = N_, M_
+    nb = NB_ if NB_ > 0 else lam.shape[1]   # NB_ = 0: a run-time size
     steps = (phi.shape[0] - 1) // 2
     traj = np.empty((steps + 1, n))
     Ys = np.empty((steps + 1 if store else 1, n, ncol))
@@ -135,7 +138,7 @@ def rk4_states(c, q0, lam, phi, h):
 @numba.njit([STATE_SIG], cache=CACHE)
 def rk4_sensitivities(c, q0, lam, phi, h):
     """(q at the grid, dq(T)/dlam of shape (n, m nb))."""
-    ncol = M_ * lam.shape[1]
+    ncol = M_ * (NB_ if NB_ > 0 else lam.shape[1])
     traj, Ys = _rk4(c, q0, lam, phi, h, np.zeros((N_, ncol)), True, False,
                     ncol)
     return traj, Ys[0]

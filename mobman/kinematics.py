@@ -56,6 +56,7 @@ class EndogenousKinematics:
                              f"{type(robot).__name__}")
         self.robot = robot
         self.q0 = check_vector(q0, "q0", robot.platform.n)
+        robot.check_start(self.q0)  # user models: finite at q0 (mobman.guard)
         self.basis = FourierBasis(T, harmonics)
         self.steps = int(check_positive(steps, "steps", integer=True))
         self.T = self.basis.T

@@ -29,6 +29,16 @@ calls it once per Runge-Kutta stage. Every entry of the outputs must be
 written (they are not zeroed beforehand).
 
 Plain Python functions are compiled with ``numba.njit`` on construction.
+
+User models are checked on construction (:func:`guard`): each function is
+called once as plain Python on NumPy arrays (which raise on any index
+outside them) with its outputs filled first with NaN and then with a
+sentinel, and once compiled. A function that raises, writes outside its
+outputs, leaves an entry unwritten, or whose compiled result differs from
+the Python one, gives a ValueError naming it; so do non-finite outputs at
+the start posture, which :meth:`MobileManipulator.check_start` checks.
+The platform is checked at q = 0, u = 1, the task maps at q = 0, x = 0.
+mobman's own models (functions defined in mobman's modules) skip the check.
 """
 
 from dataclasses import dataclass, field
@@ -38,6 +48,7 @@ import numba
 import numpy as np
 
 from .errors import check_positive, check_vector
+from .guard import guard, trusted as _trusted
 
 __all__ = ["Platform", "TaskMap", "MobileManipulator", "kinematic_car",
            "unicycle", "rtr_arm", "euler_angles_extension",
@@ -89,6 +100,14 @@ class Platform:
         object.__setattr__(self, "controls", tuple(self.controls))
         object.__setattr__(self, "fields", _compiled(self.fields, "fields"))
         object.__setattr__(self, "params", _params(self.params, "params"))
+        if not _trusted(self.fields):
+            self.check_at(np.zeros(self.n), np.ones(self.m))
+
+    def check_at(self, q, u, finite=False):
+        """Call `fields` once in checked mode at (q, u); see :func:`guard`."""
+        guard(self.fields, "fields", (np.asarray(q, float), np.asarray(u, float),
+                                      self.params),
+              ((self.n, self.m), (self.n, self.n)), finite)
 
     @property
     def n(self):
@@ -148,6 +167,15 @@ class TaskMap:
             object.__setattr__(self, name, _compiled(getattr(self, name), name))
         object.__setattr__(self, "params", _params(self.params, "params"))
 
+    def check_at(self, q, x, finite=False):
+        """Call k, k_q and k_x once in checked mode; see :func:`guard`."""
+        q, x = np.asarray(q, float), np.asarray(x, float)
+        for name, shape in (("k", (self.r,)), ("k_q", (self.r, q.size)),
+                            ("k_x", (self.r, self.p))):
+            fn = getattr(self, name)
+            if not _trusted(fn):
+                guard(fn, name, (q, x, self.params), (shape,), finite)
+
     @property
     def p(self):
         """Number of joint positions x."""
@@ -202,6 +230,21 @@ class MobileManipulator:
                 or self.extension.p != self.arm.p):
             raise ValueError("extension must be a TaskMap on the arm's "
                              f"{self.arm.p} joints")
+        for part in (self.arm, self.extension):
+            if part is not None:
+                part.check_at(np.zeros(self.platform.n), np.zeros(part.p))
+
+    def check_start(self, q0):
+        """Check the user's functions at the start posture `q0` (finite outputs).
+
+        At u = 1 and x = 0; mobman's own functions are skipped.
+        """
+        q0 = np.asarray(q0, float)
+        if not _trusted(self.platform.fields):
+            self.platform.check_at(q0, np.ones(self.platform.m), finite=True)
+        for part in (self.arm, self.extension):
+            if part is not None:
+                part.check_at(q0, np.zeros(part.p), finite=True)
 
     @property
     def name(self):

@@ -1,10 +1,35 @@
 """python -m mobman: reproduce, run, bench and its errors."""
 
+import os
+import signal
 import subprocess
 import sys
+import time
 
 import pandas as pd
 import pytest
+
+from mobman import io
+
+FIGURES = sorted([f"fig{n}.{ext}" for n in range(2, 8) for ext in ("png", "pdf")]
+                 + ["results.csv"])
+#: Runs reproduce, but SIGKILLs itself halfway through writing fig5.pdf.
+KILLED_RUN = """
+import os, signal, sys
+import mobman.io
+from mobman.cli import main
+atomic_write = mobman.io.atomic_write
+def dying(path, write):
+    if str(path).endswith("fig5.pdf"):
+        def half(tmp):
+            with open(tmp, "wb") as f:
+                f.write(b"%PDF-half")
+            os.kill(os.getpid(), signal.SIGKILL)
+        return atomic_write(path, half)
+    return atomic_write(path, write)
+mobman.io.atomic_write = dying
+sys.exit(main(sys.argv[1:]))
+"""
 
 
 def mobman(*args):
@@ -12,13 +37,16 @@ def mobman(*args):
                           capture_output=True, text=True)
 
 
+def contents(folder):
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir())}
+
+
 def test_reproduce_writes_figures_and_table(tmp_path):
     out = tmp_path / "figs"
     res = mobman("reproduce", "--out", str(out))
     assert res.returncode == 0, res.stderr
     names = sorted(f.name for f in out.iterdir())
-    assert names == sorted([f"fig{n}.{ext}" for n in range(2, 8)
-                            for ext in ("png", "pdf")] + ["results.csv"])
+    assert names == FIGURES
     for f in out.iterdir():
         assert f.stat().st_size > 0
         assert not f.name.startswith(".")
@@ -60,3 +88,64 @@ def test_bench_prints_three_methods_and_runs():
     assert res.returncode == 0, res.stderr
     assert "kin.jacobian" in res.stdout and "solve_ivp" in res.stdout
     assert "forward differences" in res.stdout and "nine paper runs" in res.stdout
+
+
+@pytest.mark.slow
+def test_reproduce_is_byte_identical_and_heals_a_killed_run(tmp_path):
+    first, second = tmp_path / "first", tmp_path / "second"
+    assert mobman("reproduce", "--out", str(first)).returncode == 0
+    killed = subprocess.run([sys.executable, "-c", KILLED_RUN, "reproduce",
+                             "--out", str(second)], capture_output=True)
+    assert killed.returncode == -signal.SIGKILL
+    left = [p.name for p in second.iterdir() if p.name.startswith(".")]
+    assert len(left) == 1 and io.TEMP_PATTERN.match(left[0])   # what a kill leaves
+    assert "fig5.pdf" not in os.listdir(second)
+    res = mobman("reproduce", "--out", str(second))
+    assert res.returncode == 0, res.stderr
+    assert sorted(os.listdir(second)) == FIGURES                # nothing left over
+    assert contents(second) == contents(first)                  # the same bytes
+    assert b"CreationDate" not in (first / "fig2.pdf").read_bytes()
+
+
+@pytest.mark.parametrize("where, match", [
+    ("file", "is not a folder"),
+    ("file/sub", "is not a writable folder"),
+    ("/proc/mobman-no-such-folder", "is not a writable folder"),
+])
+def test_a_bad_output_folder_exits_2_before_computing(tmp_path, where, match):
+    (tmp_path / "file").write_text("x")
+    out = where if where.startswith("/") else str(tmp_path / where)
+    t0 = time.perf_counter()
+    res = mobman("reproduce", "--out", out)
+    assert res.returncode == 2 and res.stdout == ""
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and match in lines[0] and out in lines[0]
+    assert (tmp_path / "file").read_text() == "x"
+    debug = mobman("reproduce", "--out", out, "--debug")
+    assert debug.returncode != 0 and "Traceback" in debug.stderr
+    assert "ValueError" in debug.stderr
+    assert time.perf_counter() - t0 < 60      # no nine runs were computed
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root can write read-only folders")
+def test_a_read_only_output_folder_exits_2(tmp_path):
+    out = tmp_path / "ro"
+    out.mkdir(mode=0o555)
+    res = mobman("reproduce", "--out", str(out))
+    assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1
+
+
+def test_sigint_exits_2_with_one_line(tmp_path):
+    out = tmp_path / "figs"
+    proc = subprocess.Popen([sys.executable, "-m", "mobman", "reproduce", "--out",
+                             str(out)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while not out.exists() and proc.poll() is None and time.time() < deadline:
+        time.sleep(0.05)       # the folder is made once the command runs
+    time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 2, stderr
+    assert stderr.strip().splitlines() == ["python -m mobman: error: interrupted"]
+    assert [p.name for p in out.iterdir() if p.name.startswith(".")] == []

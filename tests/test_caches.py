@@ -1,0 +1,250 @@
+"""The kernel cache: keys over everything compiled in, self-healing files.
+
+The user model lives in a module written to a temporary folder; every
+test uses its own ``MOBMAN_CACHE_DIR``.
+"""
+
+import importlib
+import os
+import subprocess
+import sys
+import textwrap
+import warnings
+
+import numpy as np
+import pytest
+
+from mobman import EndogenousKinematics, kernel, paper
+from mobman.errors import CacheWarning
+
+MODEL = '''
+"""A one-dimensional user model: q' = scale() u, y = q."""
+import numba
+
+from mobman.model import MobileManipulator, Platform, TaskMap
+
+SCALE = 2.0
+
+
+@numba.njit
+def scale():
+    return SCALE
+
+
+def fields(q, u, c, B, A):
+    B[0, 0] = scale()
+    A[0, 0] = 0.0
+
+
+def k(q, x, c, out):
+    out[0] = q[0]
+
+
+def k_q(q, x, c, out):
+    out[0, 0] = 1.0
+
+
+def k_x(q, x, c, out):
+    out[0, 0] = 0.0
+
+
+def robot():
+    return MobileManipulator(Platform("line", ("q",), ("u",), fields),
+                             TaskMap("point", ("x",), ("y",), k, k_q, k_x))
+'''
+#: Prints y(T) for the control u = 1 (its constant coefficient is 1).
+RUN = """
+import sys, warnings
+import numpy as np
+import {module}
+from mobman import EndogenousKinematics
+from mobman.errors import CacheWarning
+warnings.simplefilter("always", CacheWarning)
+kin = EndogenousKinematics({module}.robot(), [0.0], harmonics=1)
+p = np.zeros(kin.size); p[0] = 1.0
+print(repr(float(kin.output(p)[0])))
+"""
+
+
+def write_model(folder, name, scale="SCALE = 2.0", helper="return SCALE"):
+    text = MODEL.replace("SCALE = 2.0", scale).replace("return SCALE", helper)
+    (folder / f"{name}.py").write_text(textwrap.dedent(text))
+
+
+def run_process(folder, module, cache):
+    env = {**os.environ, "MOBMAN_CACHE_DIR": str(cache),
+           "PYTHONPATH": os.pathsep.join([str(folder)] + sys.path)}
+    res = subprocess.run([sys.executable, "-c", RUN.format(module=module)],
+                         capture_output=True, text=True, env=env, cwd=folder)
+    assert res.returncode == 0, res.stderr
+    return float(res.stdout.strip().splitlines()[-1]), res.stderr
+
+
+def kernel_files(cache):
+    return sorted(p.name for p in (cache / "kernels").glob("rk4_*.py"))
+
+
+@pytest.fixture
+def cache(tmp_path, monkeypatch):
+    folder = tmp_path / "cache"
+    monkeypatch.setenv("MOBMAN_CACHE_DIR", str(folder))
+    return folder
+
+
+@pytest.mark.slow
+def test_editing_a_helper_between_processes_gives_a_new_kernel(tmp_path, cache):
+    write_model(tmp_path, "usermodel")
+    y1, _ = run_process(tmp_path, "usermodel", cache)
+    assert y1 == pytest.approx(2.0, rel=1e-12)     # q(T) = 2 * 1 * T
+    assert len(kernel_files(cache)) == 1
+    again, _ = run_process(tmp_path, "usermodel", cache)
+    assert again == y1 and len(kernel_files(cache)) == 1   # loaded, not rebuilt
+    write_model(tmp_path, "usermodel", helper="return 3.0 * SCALE")
+    y2, _ = run_process(tmp_path, "usermodel", cache)
+    assert y2 == pytest.approx(6.0, rel=1e-12)
+    write_model(tmp_path, "usermodel", scale="SCALE = 5.0",
+                helper="return 3.0 * SCALE")
+    y3, _ = run_process(tmp_path, "usermodel", cache)
+    assert y3 == pytest.approx(15.0, rel=1e-12)
+    assert len(kernel_files(cache)) == 3
+
+
+def test_key_covers_helpers_globals_and_the_generated_source(tmp_path, monkeypatch):
+    monkeypatch.syspath_prepend(str(tmp_path))
+    write_model(tmp_path, "keymodel")
+    mod = importlib.import_module("keymodel")
+    keys = [kernel.kernel_key(mod.fields, 1, 1)]
+    assert kernel.kernel_key(mod.fields, 1, 1) == keys[0]       # deterministic
+    assert kernel.kernel_key(mod.fields, 1, 2) != keys[0]       # the header
+    mod.SCALE = 7.0     # a global changed at run time, source unchanged
+    keys.append(kernel.kernel_key(mod.fields, 1, 1))
+    write_model(tmp_path, "keymodel", helper="return -SCALE")
+    mod = importlib.reload(mod)
+    keys.append(kernel.kernel_key(mod.fields, 1, 1))
+    monkeypatch.setattr(kernel, "_body", lambda: "# another template\n")
+    keys.append(kernel.kernel_key(mod.fields, 1, 1))
+    monkeypatch.undo()
+    import numba
+    monkeypatch.setattr(numba, "__version__", "0.0.0")
+    keys.append(kernel.kernel_key(mod.fields, 1, 1))
+    assert len(set(keys)) == len(keys)
+
+
+def test_one_kernel_per_model_for_every_number_of_harmonics(cache):
+    kernels = {kernel.rk4_for(paper.robot().platform, nb) for nb in (3, 5, 7)}
+    assert len(kernels) == 1
+    for h in (1, 3):
+        kin = EndogenousKinematics(paper.robot(), [3.0, 0.0, 0.0, 0.0], harmonics=h)
+        p = paper.initial_configuration(harmonics=h)
+        assert kin.jacobian(p).shape == (3, 2 * (2 * h + 1) + 3)
+    dispatcher = next(iter(kernels)).rk4_sensitivities
+    assert len(dispatcher.signatures) == 1
+
+
+def fresh_kernel(platform):
+    """rk4_for as in a new process: no kernel kept in memory."""
+    kernel._KERNELS.clear()
+    for name in [n for n in sys.modules if n.startswith("mobman_kernel_rk4_")]:
+        del sys.modules[name]
+    return kernel.rk4_for(platform, 5)
+
+
+def integrate(kern, platform):
+    kin = EndogenousKinematics(paper.robot(), [3.0, 1.0, 0.5, 0.0])
+    p = paper.initial_configuration()
+    lam = p[:10].reshape(2, 5)
+    q, S = kern.rk4_sensitivities(platform.params, kin.q0, lam, kin._phi,
+                                  kin.T / kin.steps)
+    return np.concatenate([q.ravel(), S.ravel()])
+
+
+def cut(path):
+    data = path.read_bytes()
+    path.write_bytes(data[:len(data) // 2])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("damage", [
+    "truncated .py", "truncated .nbi", "truncated .nbc", "garbage .nbi",
+    "empty .py"])
+def test_a_corrupt_kernel_cache_is_a_miss_and_is_repaired(cache, damage):
+    platform = paper.robot().platform
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", CacheWarning)
+        reference = integrate(fresh_kernel(platform), platform)
+    folder = cache / "kernels"
+    kind = damage.split()[-1]
+    if kind == ".py":
+        targets = list(folder.glob("rk4_*.py"))
+    else:
+        targets = list(folder.glob(f"__pycache__/rk4_*{kind}"))
+    assert targets
+    for path in targets:
+        if damage.startswith("truncated"):
+            cut(path)
+        elif damage.startswith("empty"):
+            path.write_text("")
+        else:
+            path.write_bytes(os.urandom(64))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        healed = integrate(fresh_kernel(platform), platform)
+    assert np.array_equal(healed, reference)
+    cache_warnings = [w for w in caught if issubclass(w.category, CacheWarning)]
+    if kind == ".py":        # a wrong generated file is rewritten silently
+        assert not cache_warnings
+    else:
+        assert len(cache_warnings) == 1
+        assert "unusable" in str(cache_warnings[0].message)
+        assert "\n" not in str(cache_warnings[0].message)
+    with warnings.catch_warnings():     # repaired: the next load is clean
+        warnings.simplefilter("error", CacheWarning)
+        assert np.array_equal(integrate(fresh_kernel(platform), platform), reference)
+
+
+@pytest.mark.slow
+def test_no_usable_cache_location_compiles_in_memory(cache, monkeypatch):
+    """A read-only kernel folder with an unwritable HOME: numba finds no
+    cache locator and raises RuntimeError; that is a miss too."""
+    from numba.core import caching
+
+    def unwritable(self):
+        raise PermissionError("read-only file system")
+
+    platform = paper.robot().platform
+    reference = integrate(fresh_kernel(platform), platform)
+    monkeypatch.setattr(caching._CacheLocator, "ensure_cache_path", unwritable)
+    with pytest.warns(CacheWarning, match="unusable") as record:
+        kern = fresh_kernel(platform)
+    assert "compiling in memory" in str(record[-1].message)
+    assert np.array_equal(integrate(kern, platform), reference)
+
+
+def test_a_cache_folder_that_cannot_exist_compiles_in_memory(tmp_path, monkeypatch):
+    (tmp_path / "file").write_text("not a folder")
+    monkeypatch.setenv("MOBMAN_CACHE_DIR", str(tmp_path / "file"))
+    platform = paper.robot().platform
+    with pytest.warns(CacheWarning, match="unusable"):
+        kern = fresh_kernel(platform)
+    assert kern.__name__ == "mobman_kernel_in_memory"
+    assert np.all(np.isfinite(integrate(kern, platform)))
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root can write read-only folders")
+def test_read_only_kernel_folder_and_home(tmp_path, cache):
+    write_model(tmp_path, "romodel")
+    y, _ = run_process(tmp_path, "romodel", cache)
+    for root, dirs, files in os.walk(cache):
+        for name in dirs + files:
+            os.chmod(os.path.join(root, name), 0o555)
+    os.chmod(cache, 0o555)
+    env_home = tmp_path / "home"
+    env_home.mkdir(mode=0o555)
+    os.environ["HOME"] = str(env_home)
+    try:
+        again, _ = run_process(tmp_path, "romodel", cache)
+    finally:
+        for root, dirs, files in os.walk(cache):
+            for name in dirs + files:
+                os.chmod(os.path.join(root, name), 0o755)
+    assert again == y

@@ -1,0 +1,153 @@
+"""User models are called once in checked mode; mobman's own are not."""
+
+import math
+
+import numba
+import numpy as np
+import pytest
+
+import mobman.model as model
+from mobman import EndogenousKinematics, paper
+from mobman.model import (MobileManipulator, Platform, TaskMap, rtr_arm,
+                          unicycle, unicycle_with_rtr_arm)
+
+
+# a correct user copy of mobman's unicycle
+@numba.njit
+def good_fields(q, u, c, B, A):
+    B[:, :] = 0.0
+    B[0, 0] = math.cos(q[2])
+    B[1, 0] = math.sin(q[2])
+    B[2, 1] = 1.0
+    A[:, :] = 0.0
+    A[0, 2] = -u[0] * math.sin(q[2])
+    A[1, 2] = u[0] * math.cos(q[2])
+
+
+def one_past_the_end(q, u, c, B, A):
+    good_fields(q, u, c, B, A)
+    B[3, 0] = 1.0
+
+
+def far_outside(q, u, c, B, A):
+    good_fields(q, u, c, B, A)
+    A[0, 1000] = 1.0
+
+
+def unwritten(q, u, c, B, A):
+    B[0, 0] = 1.0       # nothing else
+
+
+def wrong_shape(q, u, c, B, A):
+    B[:, :] = np.ones((4, 2))
+    A[:, :] = 0.0
+
+
+def singular_at_the_origin(q, u, c, B, A):
+    good_fields(q, u, c, B, A)
+    B[2, 1] = np.log(q[0] * q[0])    # -inf at q1 = 0
+
+
+def divides_by_zero(q, u, c, B, A):
+    good_fields(q, u, c, B, A)
+    B[2, 1] = 1.0 / float(q[0])     # ZeroDivisionError in Python and numba
+
+
+def not_numba(q, u, c, B, A):
+    good_fields(q, u, c, B, A)
+    B[0, 0] = float(str(1.0))   # str() does not compile
+
+
+@pytest.mark.parametrize("fields, match", [
+    (one_past_the_end, "fields writes outside its output arrays"),
+    (far_outside, "fields writes outside its output arrays"),
+    (unwritten, r"fields leaves entries of its \(3, 2\) output unwritten"),
+    (wrong_shape, "fields failed on its check call"),
+    (not_numba, "fields fails compiled with numba"),
+    (lambda q, u, c, B, A: None, "fields leaves entries"),
+])
+def test_bad_fields(fields, match):
+    with pytest.raises(ValueError, match=match):
+        Platform("bad", ("q1", "q2", "q3"), ("u1", "u2"), fields)
+
+
+def test_non_finite_values_at_the_start_configuration():
+    platform = Platform("user", ("q1", "q2", "q3"), ("u1", "u2"),
+                        singular_at_the_origin)   # at q = 0: inf, not an error yet
+    robot = MobileManipulator(platform, rtr_arm())
+    with pytest.raises(ValueError, match="fields gives non-finite values at "
+                                         "the start configuration"):
+        EndogenousKinematics(robot, [0.0, 0.0, 0.0])
+    assert EndogenousKinematics(robot, [1.0, 0.0, 0.0]).size == 13
+    robot = MobileManipulator(Platform("user", ("q1", "q2", "q3"), ("u1", "u2"),
+                                       divides_by_zero), rtr_arm())
+    with pytest.raises(ValueError, match="fields fails at the start configuration"
+                                         " .ZeroDivisionError"):
+        EndogenousKinematics(robot, [0.0, 0.0, 0.0])
+    assert EndogenousKinematics(robot, [1.0, 0.0, 0.0]).size == 13
+
+
+def k_good(q, x, c, out):
+    out[0] = q[0] + x[0]
+
+
+def k_q_good(q, x, c, out):
+    out[0, :] = 0.0
+    out[0, 0] = 1.0
+
+
+def k_x_good(q, x, c, out):
+    out[0, 0] = 1.0
+
+
+def k_past(q, x, c, out):
+    out[1] = q[0]
+
+
+def k_q_unwritten(q, x, c, out):
+    out[0, 0] = 1.0
+
+
+def k_x_log(q, x, c, out):
+    out[0, 0] = np.log(x[0] * x[0])
+
+
+@pytest.mark.parametrize("arm, match", [
+    (dict(k=k_past), "k writes outside"),
+    (dict(k_q=k_q_unwritten), r"k_q leaves entries of its \(1, 3\) output"),
+])
+def test_bad_task_maps(arm, match):
+    fns = dict(k=k_good, k_q=k_q_good, k_x=k_x_good)
+    fns.update(arm)
+    task = TaskMap("user arm", ("x1",), ("y1",), **fns)
+    with pytest.raises(ValueError, match=match):
+        MobileManipulator(unicycle(), task)
+
+
+def test_task_map_non_finite_at_the_start():
+    task = TaskMap("user arm", ("x1",), ("y1",), k_good, k_q_good, k_x_log)
+    robot = MobileManipulator(unicycle(), task)
+    with pytest.raises(ValueError, match="k_x gives non-finite values"):
+        EndogenousKinematics(robot, [1.0, 0.0, 0.0])
+
+
+def test_a_good_user_model_matches_mobman_s_own():
+    mine = MobileManipulator(Platform("user unicycle", ("q1", "q2", "q3"),
+                                      ("u1", "u2"), good_fields), rtr_arm())
+    theirs = unicycle_with_rtr_arm()
+    q0 = [2.0, -1.0, 0.3]
+    p = paper.initial_configuration()
+    a, b = EndogenousKinematics(mine, q0), EndogenousKinematics(theirs, q0)
+    assert np.array_equal(a.output(p), b.output(p))
+    assert np.array_equal(a.jacobian(p), b.jacobian(p))
+
+
+def test_mobman_s_own_models_skip_the_check(monkeypatch):
+    def fail(*args, **kwargs):
+        raise AssertionError("guard called")
+
+    monkeypatch.setattr(model, "guard", fail)
+    robot = paper.robot()
+    EndogenousKinematics(robot, [3.0, 0.0, 0.0, 0.0])
+    with pytest.raises(AssertionError, match="guard called"):
+        Platform("user unicycle", ("q1", "q2", "q3"), ("u1", "u2"), good_fields)
