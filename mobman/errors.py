@@ -3,7 +3,7 @@
 import numpy as np
 
 __all__ = ["SingularConfigurationError", "CacheWarning", "check_vector",
-           "check_positive", "check_choice"]
+           "check_positive", "check_choice", "one_line"]
 
 
 class CacheWarning(UserWarning):
@@ -90,3 +90,15 @@ def check_choice(value, name, choices):
         valid = ", ".join(repr(c) for c in choices)
         raise ValueError(f"unknown {name} {value!r}; expected one of {valid}")
     return value
+
+
+def one_line(exc):
+    """``"Type: first line of the message"`` of an exception, for warnings.
+
+    numba's errors start with the failing compiler stage; the line after
+    it says what went wrong, so that one is used.
+    """
+    lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
+    if lines and lines[0].startswith("Failed in") and len(lines) > 1:
+        lines = lines[1:]
+    return f"{type(exc).__name__}: {lines[0] if lines else ''}"

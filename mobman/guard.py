@@ -12,6 +12,8 @@ ValueError naming the function.
 
 import numpy as np
 
+from .errors import one_line as _one_line
+
 __all__ = ["guard", "trusted"]
 
 #: Fill value that marks an output entry the function did not write.
@@ -22,14 +24,6 @@ def trusted(fn):
     """True for mobman's own model functions, which skip :func:`guard`."""
     module = getattr(getattr(fn, "py_func", fn), "__module__", None) or ""
     return module.split(".")[0] == __name__.split(".")[0]
-
-
-def _one_line(exc):
-    """Type and message on one line; numba's first line is only the stage."""
-    lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
-    if lines and lines[0].startswith("Failed in") and len(lines) > 1:
-        lines = lines[1:]
-    return f"{type(exc).__name__}: {lines[0] if lines else ''}"
 
 
 def guard(fn, name, inputs, shapes, finite=False):

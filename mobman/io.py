@@ -149,7 +149,8 @@ def save_figure(fig, path, format=None, dpi=150):
     if fmt not in FIXED_METADATA:
         raise ValueError(f"format must be one of {', '.join(FIXED_METADATA)}, "
                          f"got {fmt!r}")
-    os.environ.setdefault("SOURCE_DATE_EPOCH", SOURCE_DATE_EPOCH)
+    if fmt in ("ps", "eps"):   # their date comes from the environment only
+        os.environ.setdefault("SOURCE_DATE_EPOCH", SOURCE_DATE_EPOCH)
     with rc_context({"svg.hashsalt": "mobman"}):
         return atomic_write(path, lambda tmp: fig.savefig(
             tmp, format=fmt, dpi=dpi, metadata=FIXED_METADATA[fmt]))

@@ -20,7 +20,7 @@ versions of mobman, numba, NumPy and Python. Editing a helper or a global
 of a user model therefore gives a new kernel in the next process.
 
 Caches heal themselves: a generated file whose text is not the expected
-one is rewritten, and any failure to import or load a cached kernel (a
+one is rewritten (with a warning), and any failure to import or load a cached kernel (a
 truncated ``.py``, ``.nbi`` or ``.nbc``, an unusable cache folder) is a
 cache miss: a one-line :class:`mobman.errors.CacheWarning`, the cached
 files are removed and the kernel is rebuilt; if that fails too, it is
@@ -36,6 +36,7 @@ import warnings
 from pathlib import Path
 
 from .errors import CacheWarning
+from .errors import one_line as _one_line
 from .io import write_bytes
 
 __all__ = ["rk4_for", "cache_dir", "kernel_key"]
@@ -190,6 +191,9 @@ def _load_file(module, name, key, sizes):
     except (OSError, UnicodeDecodeError):
         current = None
     if current != src:   # missing, truncated or edited: (re)write it
+        if current is not None or path.exists():
+            warnings.warn(f"mobman: kernel cache file {path} is damaged; "
+                          "rewriting it", CacheWarning, stacklevel=5)
         write_bytes(path, src)
     modname = f"mobman_kernel_{stem}"
     mod = sys.modules.get(modname)
@@ -226,11 +230,6 @@ def _compile_in_memory(fields, sizes):
     exec(compile(_header(*sizes, False) + _body(), str(_TEMPLATE), "exec"),
          mod.__dict__)
     return mod
-
-
-def _one_line(exc):
-    text = str(exc).strip().splitlines()
-    return f"{type(exc).__name__}: {text[0] if text else ''}"
 
 
 def _cached_kernel(fields, sizes):

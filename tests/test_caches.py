@@ -191,12 +191,10 @@ def test_a_corrupt_kernel_cache_is_a_miss_and_is_repaired(cache, damage):
         healed = integrate(fresh_kernel(platform), platform)
     assert np.array_equal(healed, reference)
     cache_warnings = [w for w in caught if issubclass(w.category, CacheWarning)]
-    if kind == ".py":        # a wrong generated file is rewritten silently
-        assert not cache_warnings
-    else:
-        assert len(cache_warnings) == 1
-        assert "unusable" in str(cache_warnings[0].message)
-        assert "\n" not in str(cache_warnings[0].message)
+    assert len(cache_warnings) == 1
+    message = str(cache_warnings[0].message)
+    assert "\n" not in message
+    assert ("is damaged; rewriting" if kind == ".py" else "unusable") in message
     with warnings.catch_warnings():     # repaired: the next load is clean
         warnings.simplefilter("error", CacheWarning)
         assert np.array_equal(integrate(fresh_kernel(platform), platform), reference)
@@ -248,3 +246,20 @@ def test_read_only_kernel_folder_and_home(tmp_path, cache):
             for name in dirs + files:
                 os.chmod(os.path.join(root, name), 0o755)
     assert again == y
+
+
+@pytest.mark.slow
+def test_kernels_specialised_to_nb_give_identical_results(cache, monkeypatch):
+    platform = paper.robot().platform
+    kin = EndogenousKinematics(paper.robot(), [3.0, 1.0, 0.5, 0.0], harmonics=1)
+    p = paper.initial_configuration(harmonics=1)
+    results = []
+    for flag in (False, True):
+        monkeypatch.setattr(kernel, "SPECIALISE_NB", flag)
+        kernel._KERNELS.clear()
+        kern = kernel.rk4_for(platform, 3)
+        results.append(kern.rk4_sensitivities(platform.params, kin.q0,
+                                              p[:6].reshape(2, 3), kin._phi,
+                                              kin.T / kin.steps))
+    assert all(np.array_equal(a, b) for a, b in zip(*results))
+    assert len(kernel_files(cache)) == 2      # NB_ = 0 and NB_ = 3

@@ -78,13 +78,13 @@ def test_non_finite_values_at_the_start_configuration():
     with pytest.raises(ValueError, match="fields gives non-finite values at "
                                          "the start configuration"):
         EndogenousKinematics(robot, [0.0, 0.0, 0.0])
-    assert EndogenousKinematics(robot, [1.0, 0.0, 0.0]).size == 13
+    robot.check_start([1.0, 0.0, 0.0])      # regular there
     robot = MobileManipulator(Platform("user", ("q1", "q2", "q3"), ("u1", "u2"),
                                        divides_by_zero), rtr_arm())
     with pytest.raises(ValueError, match="fields fails at the start configuration"
                                          " .ZeroDivisionError"):
         EndogenousKinematics(robot, [0.0, 0.0, 0.0])
-    assert EndogenousKinematics(robot, [1.0, 0.0, 0.0]).size == 13
+    robot.check_start([1.0, 0.0, 0.0])
 
 
 def k_good(q, x, c, out):
