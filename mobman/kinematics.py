@@ -101,6 +101,7 @@ class EndogenousKinematics:
         self.robot = robot
         self._q0 = check_real(q0, "q0", robot.platform.n).copy()
         self._q0.flags.writeable = False
+        robot.check_start(self._q0)  # user models: finite at q0 (mobman.guard)
         # the kernel gets a private writable copy (a read-only array would
         # be another numba signature, compiled once more)
         self._q0k = self._q0.copy()
