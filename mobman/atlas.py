@@ -101,14 +101,19 @@ def _check_options(options, algorithms, q0, p0, harmonics):
     """Check every plan option here, before any work goes to a worker."""
     params = inspect.signature(plan).parameters
     for key, value in options.items():
-        if key not in params or key in ("kin", "p0", "yd", "algorithm"):
+        if key in ("kin", "p0", "yd", "algorithm"):
             raise ValueError(f"unknown option {key!r} of mobman.plan")
         _jsonable(value, f"option {key!r}")
     check_positive(options.get("tol", params["tol"].default), "tol")
     kin = EndogenousKinematics(paper.robot(), q0, harmonics=harmonics)
     for algorithm in algorithms:
-        # same argument checks as the workers' runs; a huge tol stops at once
-        plan(kin, p0, paper.YD, algorithm=algorithm, **{**options, "tol": 1e300})
+        # plan's own checks (each option belongs to its gain or stepper), as
+        # in the workers' runs; a huge tol stops at once
+        try:
+            plan(kin, p0, paper.YD, algorithm=algorithm,
+                 **{**options, "tol": 1e300})
+        except TypeError as exc:  # an option that nothing declares
+            raise ValueError(f"unknown option of mobman.plan: {exc}") from None
 
 
 def sweep(radii, angles, headings=(0.0,), algorithms=paper.ALGORITHMS,

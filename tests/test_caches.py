@@ -130,9 +130,12 @@ def test_key_covers_helpers_globals_and_the_generated_source(tmp_path, monkeypat
     assert len(set(keys)) == len(keys)
 
 
-def test_one_kernel_per_model_for_every_number_of_harmonics(cache):
-    kernels = {kernel.rk4_for(paper.robot().platform, nb) for nb in (3, 5, 7)}
-    assert len(kernels) == 1
+@pytest.mark.parametrize("specialise", [False, True])
+def test_kernels_per_model_and_number_of_harmonics(cache, monkeypatch, specialise):
+    """One kernel per model, or one per model and basis size (SPECIALISE_NB)."""
+    monkeypatch.setattr(kernel, "SPECIALISE_NB", specialise)
+    kernels = {kernel.rk4_for(paper.robot().platform, nb) for nb in (3, 5, 7, 3)}
+    assert len(kernels) == (3 if specialise else 1)
     for h in (1, 3):
         kin = EndogenousKinematics(paper.robot(), [3.0, 0.0, 0.0, 0.0], harmonics=h)
         p = paper.initial_configuration(harmonics=h)

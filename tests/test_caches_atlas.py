@@ -243,10 +243,11 @@ class NoWork(cf.Executor):
     (dict(algorithms=()), "algorithms must be a non-empty"),
     (dict(algorithms="pinv"), "algorithms must be a non-empty"),
     (dict(method="rk4"), "unknown method 'rk4'"),
-    (dict(frobnicate=1), "unknown option 'frobnicate'"),
+    (dict(frobnicate=1), "unknown option .*'frobnicate'"),
     (dict(nullspace=print), "option 'nullspace' must be JSON-able"),
     (dict(algorithms=("adjoint",), nullspace="dexterity"), "nullspace applies"),
-    (dict(damping=-0.1), "damping must be >= 0"),
+    (dict(algorithms=("damped",), damping=-0.1), "damping must be >= 0"),
+    (dict(damping=0.1), "damping applies"),
     (dict(q04=np.nan), "q04 must be finite"),
     (dict(x02="a"), "x02 must be a number"),
 ])
