@@ -54,7 +54,7 @@ XDIST = $(if $(filter-out 0 1,$(JOBS)),-n $(JOBS))
 time_step = mkdir -p $(BUILD); t0=$$(date +%s.%N); $(2); \
             echo "$(1) $$(awk "BEGIN{print $$(date +%s.%N) - $$t0}")" >> $(TIMINGS)
 
-.PHONY: help venv .venv test unit nbval book check-book check-portability notebooks \
+.PHONY: help venv .venv test test-slow unit nbval book check-book check-portability notebooks \
         atlas-cache reproduce bench timings lock rerun-archive clean distclean
 
 help: ## list the targets
@@ -103,7 +103,10 @@ test: $(STAMP) ## unit tests and every notebook's stored outputs against a fresh
 	$(BIN)/python notebooks/execute.py --cache $(NB_CACHE)
 	@$(call time_step,compile,$(BIN)/python book/timings.py --warm)
 	@$(call time_step,test,$(KERNEL_ENV) MOBMAN_NB_CACHE=$(NBVAL_CACHE) $(NBVAL) $(XDIST) \
-	  $(if $(XDIST),--dist loadfile) $(NOTEBOOKS_HEAVY_FIRST) tests)
+	  $(if $(XDIST),--dist loadfile) -m "not slow" $(NOTEBOOKS_HEAVY_FIRST) tests)
+
+test-slow: $(STAMP) ## the unit tests marked slow (fresh kernel compiles, CLI subprocesses, Dask); .ci/run runs them
+	@$(call time_step,test-slow,MPLBACKEND=Agg $(BIN)/python -m pytest $(XDIST) -p no:cacheprovider -m slow tests)
 
 unit: $(STAMP) ## unit tests only
 	@$(call time_step,unit-tests,MPLBACKEND=Agg $(BIN)/python -m pytest $(XDIST) -p no:cacheprovider tests)

@@ -95,6 +95,7 @@ def test_sweep_on_a_process_pool_and_cache(small_grid, tmp_path):
     assert len(list(tmp_path.glob("atlas-*.csv"))) == 2
 
 
+@pytest.mark.slow
 def test_sweep_on_a_dask_cluster(small_grid):
     distributed = pytest.importorskip("distributed")
     radii, angles = small_grid

@@ -130,6 +130,7 @@ def test_key_covers_helpers_globals_and_the_generated_source(tmp_path, monkeypat
     assert len(set(keys)) == len(keys)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("specialise", [False, True])
 def test_kernels_per_model_and_number_of_harmonics(cache, monkeypatch, specialise):
     """One kernel per model, or one per model and basis size (SPECIALISE_NB)."""

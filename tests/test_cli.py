@@ -11,6 +11,7 @@ import pandas as pd
 import pytest
 
 from mobman import io
+from mobman.cli import main
 
 FIGURES = sorted([f"fig{n}.{ext}" for n in range(2, 8) for ext in ("png", "pdf")]
                  + ["provenance.json", "results.csv"])
@@ -69,19 +70,32 @@ def test_reproduce_writes_figures_and_table(tmp_path):
     (("bench", "--repeat", "0"), "--repeat must be >= 1"),
     (("bench", "--number", "x"), "invalid int value"),
 ])
-def test_bad_arguments_exit_2_with_one_line(args, match):
-    res = mobman(*args)
-    assert res.returncode == 2
-    lines = res.stderr.strip().splitlines()
+def test_bad_arguments_exit_2_with_one_line(args, match, capsys):
+    # in this process (argparse's own errors exit through SystemExit)
+    try:
+        status = main(list(args))
+    except SystemExit as exc:
+        status = exc.code
+    out, err = capsys.readouterr()
+    assert status == 2
+    lines = err.strip().splitlines()
     assert len(lines) == 1 and match in lines[0]
+    assert out == ""
+
+
+def test_bad_arguments_exit_2_from_the_command_line():
+    res = mobman("run", "S", "pinv")
+    assert res.returncode == 2
+    assert res.stderr.strip() == ("python -m mobman: error: unknown start 'S'; "
+                                 "expected one of 'P', 'Q', 'R'")
     assert res.stdout == ""
 
 
-def test_run_reports_outcome():
-    ok = mobman("run", "P", "pinv")
-    assert ok.returncode == 0 and "converged" in ok.stdout
-    stall = mobman("run", "Q", "adjoint")
-    assert stall.returncode == 1 and "stalled" in stall.stdout
+def test_run_reports_outcome(capsys):
+    assert main(["run", "P", "pinv"]) == 0
+    assert "converged" in capsys.readouterr().out
+    assert main(["run", "Q", "adjoint"]) == 1
+    assert "stalled" in capsys.readouterr().out
 
 
 @pytest.mark.slow
@@ -114,19 +128,23 @@ def test_reproduce_is_byte_identical_and_heals_a_killed_run(tmp_path):
     ("file/sub", "is not a writable folder"),
     ("/proc/mobman-no-such-folder", "is not a writable folder"),
 ])
-def test_a_bad_output_folder_exits_2_before_computing(tmp_path, where, match):
+def test_a_bad_output_folder_exits_2_before_computing(tmp_path, where, match,
+                                                      capsys, monkeypatch):
+    from mobman import paper
+
+    def no_runs(*args, **kwargs):
+        raise AssertionError("the nine runs were computed before the check")
+    monkeypatch.setattr(paper, "run_all", no_runs)
     (tmp_path / "file").write_text("x")
     out = where if where.startswith("/") else str(tmp_path / where)
-    t0 = time.perf_counter()
-    res = mobman("reproduce", "--out", out)
-    assert res.returncode == 2 and res.stdout == ""
-    lines = res.stderr.strip().splitlines()
+    assert main(["reproduce", "--out", out]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    lines = captured.err.strip().splitlines()
     assert len(lines) == 1 and match in lines[0] and out in lines[0]
     assert (tmp_path / "file").read_text() == "x"
-    debug = mobman("reproduce", "--out", out, "--debug")
-    assert debug.returncode != 0 and "Traceback" in debug.stderr
-    assert "ValueError" in debug.stderr
-    assert time.perf_counter() - t0 < 60      # no nine runs were computed
+    with pytest.raises(ValueError, match=match):     # --debug: the traceback
+        main(["reproduce", "--out", out, "--debug"])
 
 
 @pytest.mark.skipif(os.geteuid() == 0, reason="root can write read-only folders")
