@@ -222,6 +222,7 @@ def test_no_usable_cache_location_compiles_in_memory(cache, monkeypatch):
     assert np.array_equal(integrate(kern, platform), reference)
 
 
+@pytest.mark.slow
 def test_a_cache_folder_that_cannot_exist_compiles_in_memory(tmp_path, monkeypatch):
     (tmp_path / "file").write_text("not a folder")
     monkeypatch.setenv("MOBMAN_CACHE_DIR", str(tmp_path / "file"))
