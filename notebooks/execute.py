@@ -128,11 +128,14 @@ def execute(path, cache_dir=None):
     """
     import copy
 
+    from jupyter_cache import get_cache
     from nbclient import NotebookClient
 
     path = Path(path)
     nb = read(path)
-    cache = open_cache(cache_dir) if cache_dir else None
+    # main() has checked the cache's fingerprint once, before any notebook ran:
+    # not again here, where `make atlas-cache` may have just written new tables
+    cache = get_cache(str(cache_dir)) if cache_dir else None
     if cache is None and path.suffix != ".ipynb":
         return str(path), 0.0, "skipped: a text notebook stores no outputs"
     if cache is not None and is_cached(cache, nb):
