@@ -17,7 +17,7 @@ from .errors import SingularConfigurationError
 from .kinematics import EndogenousKinematics
 from .model import MobileManipulator, Platform, TaskMap
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 __all__ = ["paper", "plan", "PlanResult", "ALGORITHMS", "METHODS", "FourierBasis",
            "SingularConfigurationError", "EndogenousKinematics",
