@@ -220,10 +220,10 @@ def plan(kin, p0, yd, algorithm="pinv", gamma=1.0, tol=1e-2,
     if status in _UNSTABLE_EXPLAINS and stepper.instability is not None:
         status, note = 5, f": {stepper.instability}"
     hist = flow.history(p0)
-    final = hist.iloc[-1]
+    theta, err, p = flow.final(p0)
     return PlanResult(
-        p=hist[kin.names].to_numpy()[-1], success=status == 0, status=status,
-        message=MESSAGES[status] + note, theta=float(final.theta),
-        error=float(final.error), njev=flow.njev, nfev=flow.nfev,
+        p=p, success=status == 0, status=status,
+        message=MESSAGES[status] + note, theta=theta,
+        error=err, njev=flow.njev, nfev=flow.nfev,
         nsteps=stepper.nsteps, history=hist, algorithm=algorithm,
         method=method, gamma=gamma, tol=tol, yd=yd, gain=gain, kin=kin)

@@ -16,13 +16,15 @@ runs of the paper and a 50 x 50 convergence atlas of the three algorithms
 """
 
 import time
+from math import cos, sin
 
+import numba
 import numpy as np
 
 from . import paper, variational
 
 __all__ = ["jacobian_benchmark", "plan_benchmark", "runs_benchmark",
-           "report"]
+           "report", "reference_jacobian", "Reference"]
 
 #: Configurations at which the Jacobians are timed and compared.
 BENCH_POINTS = 8
@@ -33,6 +35,130 @@ FD_STEP = float(np.sqrt(np.finfo(float).eps))
 #: Start grid (radii x angles, heading 0, the atlas's ranges) of the plan
 #: benchmark, per method: RK45 is an order of magnitude dearer.
 PLAN_GRID = {"exponential": (6, 6), "RK45": (3, 3)}
+
+
+@numba.njit(cache=True)
+def reference_jacobian(c, ac, q0, lam, x, phi, h, q, Y, kq, kY, qs, Ys, u,
+                       B, A, C, J):
+    """Jacobian (8) of the car with the RTR arm, eq. (31), into `J`.
+
+    The unit of :func:`plan_benchmark`: a plain RK4 of the posture (1) and
+    its sensitivities (5) on the grid of ``kin.jacobian`` (basis samples
+    `phi` at the nodes and half steps, step `h`), dense loops, the fields
+    and the arm written out, every work array given by the caller (q, Y,
+    kq (4, n), kY (4, n, m nb), qs, Ys, u, B, A, C), no Python in between.
+    c : the car's wheel base; ac : the arm's (l2, l3); lam (m, nb); x (3,).
+    """
+    n, m, nb = q0.size, lam.shape[0], lam.shape[1]
+    ncol = m * nb
+    steps = (phi.shape[0] - 1) // 2
+    for a in range(n):
+        q[a] = q0[a]
+        for col in range(ncol):
+            Y[a, col] = 0.0
+    for k in range(steps):
+        for s in range(4):
+            if s == 0:
+                w, row = 0.0, 2 * k
+            elif s < 3:
+                w, row = 0.5 * h, 2 * k + 1
+            else:
+                w, row = h, 2 * k + 2
+            prev = s - 1 if s > 0 else 0
+            for a in range(n):
+                qs[a] = q[a] + w * kq[prev, a]
+                for col in range(ncol):
+                    Ys[a, col] = Y[a, col] + w * kY[prev, a, col]
+            for i in range(m):
+                acc = 0.0
+                for j in range(nb):
+                    acc += lam[i, j] * phi[row, j]
+                u[i] = acc
+            # kinematic car, eq. (31): B = G(q), A = d(G u)/dq
+            s2, c2, s3, c3 = sin(qs[2]), cos(qs[2]), sin(qs[3]), cos(qs[3])
+            B[:, :] = 0.0
+            B[0, 0] = c2 * c3
+            B[1, 0] = s2 * c3
+            B[2, 0] = s3 / c[0]
+            B[3, 1] = 1.0
+            A[:, :] = 0.0
+            A[0, 2] = -u[0] * s2 * c3
+            A[0, 3] = -u[0] * c2 * s3
+            A[1, 2] = u[0] * c2 * c3
+            A[1, 3] = -u[0] * s2 * s3
+            A[2, 3] = u[0] * c3 / c[0]
+            for a in range(n):
+                acc = 0.0
+                for i in range(m):
+                    acc += B[a, i] * u[i]
+                kq[s, a] = acc
+                for col in range(ncol):
+                    acc = 0.0
+                    for b in range(n):
+                        acc += A[a, b] * Ys[b, col]
+                    kY[s, a, col] = acc
+                for i in range(m):
+                    for j in range(nb):
+                        kY[s, a, i * nb + j] += B[a, i] * phi[row, j]
+        h6 = h / 6.0
+        for a in range(n):
+            q[a] += h6 * (kq[0, a] + 2.0 * kq[1, a] + 2.0 * kq[2, a] + kq[3, a])
+            for col in range(ncol):
+                Y[a, col] += h6 * (kY[0, a, col] + 2.0 * kY[1, a, col]
+                                   + 2.0 * kY[2, a, col] + kY[3, a, col])
+    # RTR arm, eq. (31): J = [C(T) Y(T), D(T)]
+    rho = ac[0] + ac[1] * cos(x[2])
+    psi = q[2] + x[0]
+    C[:, :] = 0.0
+    C[0, 0] = 1.0
+    C[1, 1] = 1.0
+    C[0, 2] = -rho * sin(psi)
+    C[1, 2] = rho * cos(psi)
+    for r in range(3):
+        for col in range(ncol):
+            acc = 0.0
+            for a in range(n):
+                acc += C[r, a] * Y[a, col]
+            J[r, col] = acc
+    J[0, ncol] = -rho * sin(psi)
+    J[1, ncol] = rho * cos(psi)
+    J[2, ncol] = 0.0
+    J[0, ncol + 1] = 0.0
+    J[1, ncol + 1] = 0.0
+    J[2, ncol + 1] = 1.0
+    J[0, ncol + 2] = -ac[1] * sin(x[2]) * cos(psi)
+    J[1, ncol + 2] = -ac[1] * sin(x[2]) * sin(psi)
+    J[2, ncol + 2] = ac[1] * cos(x[2])
+
+
+class Reference:
+    """:func:`reference_jacobian` at the kinematics `kin`, arrays preallocated.
+
+    ``ref(p)`` fills and returns ``ref.J``; only for the paper's car with
+    the RTR arm (the model the reference writes out).
+    """
+
+    def __init__(self, kin):
+        pl, arm = kin.robot.platform, kin.robot.arm
+        n, m, nb = pl.n, pl.m, kin.basis.size
+        if (n, m, arm.r, arm.p) != (4, 2, 3, 3):
+            raise ValueError("the reference is written for the car with the "
+                             "RTR arm of eq. (31)")
+        self._fixed = (pl.params, arm.params, kin._q0k.copy())
+        self._grid = (kin._phi, kin.T / kin.steps)
+        self._m, self._nb, self._nu = m, nb, m * nb
+        self.J = np.empty((arm.r, kin.size))
+        self._work = (np.empty(n), np.empty((n, m * nb)), np.zeros((4, n)),
+                      np.zeros((4, n, m * nb)), np.empty(n),
+                      np.empty((n, m * nb)), np.empty(m), np.empty((n, m)),
+                      np.empty((n, n)), np.empty((arm.r, n)), self.J)
+
+    def __call__(self, p):
+        c, ac, q0 = self._fixed
+        lam = p[:self._nu].reshape(self._m, self._nb)
+        reference_jacobian(c, ac, q0, lam, p[self._nu:], *self._grid,
+                           *self._work)
+        return self.J
 
 
 def _best(fn, args_list, repeat, number):
@@ -88,25 +214,39 @@ def jacobian_benchmark(repeat=5, number=2000):
     return rows
 
 
-def _kernel_times(kin, points, number=500):
-    """Seconds per bare kernel call: (with sensitivities, state only)."""
+def _units(reference, kin, points, number=100):
+    """CPU seconds per call of the reference, kin.jacobian and bare kernels.
+
+    CPU time of this process (``time.process_time``), so that other
+    processes on the machine weigh on the plans and the units alike.
+    """
     pl, k = kin.robot.platform, kin._kernel
     args = [(pl.params, kin._q0k, p[:kin._nu].reshape(pl.m, kin.basis.size),
              kin._phi, kin.T / kin.steps) for p in points]
-    sens = _best(lambda a: k.rk4_sensitivities(*a), args, 3, number)
-    states = _best(lambda a: k.rk4_states(*a), args, 3, number)
-    return sens, states
+    calls = {"reference": (reference, points),
+             "jacobian": (kin.jacobian, points),
+             "sensitivities": (lambda a: k.rk4_sensitivities(*a), args),
+             "states": (lambda a: k.rk4_states(*a), args)}
+    out = {}
+    for name, (fn, items) in calls.items():
+        t0 = time.process_time()
+        for i in range(number):
+            fn(items[i % len(items)])
+        out[name] = (time.process_time() - t0) / number
+    return out
 
 
 def plan_benchmark(grid=None, rounds=3):
     """Cost of one plan with the atlas's options, in reference Jacobians.
 
-    The reference Jacobian is one ``kin.jacobian`` at a new configuration
-    (the compiled sensitivity kernel and the product C(T) S), timed side
-    by side with the plans, in rounds, keeping the best of each. The
-    kernel's share is the time of the bare kernel calls the plans made
-    (``njev`` with sensitivities, ``nfev`` state-only), over the plans'
-    time.
+    The unit is one :func:`reference_jacobian` (a plain compiled RK4 of
+    the state and its sensitivities, preallocated arrays, called
+    directly) at a new configuration, timed side by side with the plans,
+    in CPU time: each algorithm's plans, then the units (:func:`_units`),
+    so that a busy machine slows both alike; the cost is the median over
+    `rounds`. The kernel's share is the time of the bare kernel calls
+    the plans made (``njev`` with sensitivities, ``nfev`` state-only),
+    over the plans' time.
 
     Returns
     -------
@@ -114,7 +254,7 @@ def plan_benchmark(grid=None, rounds=3):
         One per method of :data:`PLAN_GRID`: ``method``, ``plans``,
         ``jacobians`` (cost of a plan in reference Jacobians), ``njev``,
         ``nfev`` (mean per plan), ``kernel_share``, ``plan_seconds``,
-        ``reference_seconds``.
+        ``reference_seconds``, ``jacobian_seconds`` (one ``kin.jacobian``).
     """
     from . import atlas
     from .algorithms import plan
@@ -122,6 +262,7 @@ def plan_benchmark(grid=None, rounds=3):
     grid = PLAN_GRID if grid is None else grid
     kin, points = bench_configurations()
     robot, p0 = kin.robot, paper.initial_configuration()
+    reference = Reference(kin)
     rows = []
     for method, (nr, na) in grid.items():
         radii, angles = atlas.polar_grid(nr, na)
@@ -129,21 +270,38 @@ def plan_benchmark(grid=None, rounds=3):
                                              0.0, paper.Q04])
                 for r in radii for a in angles]
         options = {**atlas.ATLAS_OPTIONS, "method": method}
-        best_plan = best_ref = np.inf
+        ratios, share, seconds, res = [], [], [], []
         for _ in range(rounds):
-            best_ref = min(best_ref, _best(kin.jacobian, points, 1, 400))
-            t0 = time.perf_counter()
-            res = [plan(k, p0, paper.YD, algorithm=alg, **options)
-                   for alg in paper.ALGORITHMS for k in kins]
-            best_plan = min(best_plan, (time.perf_counter() - t0) / len(res))
-        sens, states = _kernel_times(kin, points)
-        njev = np.mean([r.njev for r in res])
-        nfev = np.mean([r.nfev for r in res])
-        rows.append({"method": method, "plans": len(res),
-                     "jacobians": best_plan / best_ref, "njev": njev,
-                     "nfev": nfev,
-                     "kernel_share": (njev * sens + nfev * states) / best_plan,
-                     "plan_seconds": best_plan, "reference_seconds": best_ref})
+            for alg in paper.ALGORITHMS:     # one chunk: timed, then units
+                t0 = time.process_time()
+                chunk = [plan(k, p0, paper.YD, algorithm=alg, **options)
+                         for k in kins]
+                t = (time.process_time() - t0) / len(chunk)
+                units = _units(reference, kin, points)
+                njev = np.mean([r.njev for r in chunk])
+                nfev = np.mean([r.nfev for r in chunk])
+                ratios.append(t / units["reference"])
+                share.append((njev * units["sensitivities"]
+                              + nfev * units["states"]) / t)
+                seconds.append((t, units["reference"], units["jacobian"]))
+                res += chunk
+        # chunks of one algorithm differ in length: the ratio of sums per
+        # round, the median over rounds
+        per_round = len(paper.ALGORITHMS)
+        cost = [sum(s[0] for s in seconds[i:i + per_round])
+                / sum(s[1] for s in seconds[i:i + per_round])
+                for i in range(0, len(seconds), per_round)]
+        k = int(np.argsort(cost)[len(cost) // 2])
+        rnd = seconds[k * per_round:(k + 1) * per_round]
+        res = res[:len(res) // rounds]
+        rows.append({
+            "method": method, "plans": len(res), "jacobians": cost[k],
+            "njev": np.mean([r.njev for r in res]),
+            "nfev": np.mean([r.nfev for r in res]),
+            "kernel_share": float(np.median(share)),
+            "plan_seconds": float(np.mean([s[0] for s in rnd])),
+            "reference_seconds": float(np.median([s[1] for s in rnd])),
+            "jacobian_seconds": float(np.median([s[2] for s in rnd]))})
     return rows
 
 
@@ -174,12 +332,16 @@ def report(repeat=5, number=2000, with_atlas=True):
              f"{'method':53s} {'time':>11s} {'ratio':>8s} {'deviation':>10s}"]
     for name, t, d in rows:
         lines.append(f"{name:53s} {t * 1e6:8.1f} µs {t / base:7.1f}x {d:10.1e}")
+    plans = plan_benchmark()
     lines += ["", "one plan with the atlas's options (paper.ALGORITHMS from a "
-              "polar grid of starts), in reference Jacobians (one "
-              "kin.jacobian at a new point, timed side by side)",
+              "polar grid of starts), in reference Jacobians J_ref (one "
+              "bench.reference_jacobian, a plain compiled RK4, at a new "
+              f"point, timed side by side: {plans[0]['reference_seconds'] * 1e6:.0f} µs, "
+              f"{plans[0]['jacobian_seconds'] / plans[0]['reference_seconds']:.2f} "
+              "J_ref per kin.jacobian)",
               f"{'method':12s} {'plans':>5s} {'cost':>12s} {'njev':>6s} "
               f"{'nfev':>6s} {'kernel share':>12s}"]
-    for row in plan_benchmark():
+    for row in plans:
         lines.append(f"{row['method']:12s} {row['plans']:5d} "
                      f"{row['jacobians']:6.1f} J_ref {row['njev']:6.1f} "
                      f"{row['nfev']:6.1f} {100 * row['kernel_share']:10.0f} %")

@@ -21,7 +21,7 @@ import math
 import numpy as np
 import pandas as pd
 
-from . import jacobian as jac
+from .frozen import dexterity as _dexterity
 
 __all__ = ["ThetaFlow", "FlowPoint", "FlowStop", "MESSAGES"]
 
@@ -109,7 +109,7 @@ class FlowPoint:
     def dexterity(self):
         """Dexterity (12) at p."""
         if self._dexterity is None:
-            self._dexterity = jac.dexterity(self.J)
+            self._dexterity = float(_dexterity(self.J))
         return self._dexterity
 
     @dexterity.setter
@@ -186,20 +186,25 @@ class ThetaFlow:
             where = "model's derivatives (the task map's k_q, k_x)"
         raise FlowStop(NON_FINITE, f", from the {where}")
 
+    def _kept(self, p):
+        """Whether the last point is at `p` (equal floats, as array_equal)."""
+        last = self._last
+        return last is not None and (p is last.p or (
+            isinstance(p, np.ndarray) and p.shape == last.p.shape
+            and bool((p == last.p).all())))
+
     def at(self, p):
         """The :class:`FlowPoint` at `p` (one integration, kept)."""
-        last = self._last
-        if last is not None and np.array_equal(last.p, p):
-            return last
+        if self._kept(p):
+            return self._last
         self._last = FlowPoint(self, self._integrate(
             np.array(p, dtype=float), True))
         return self._last
 
     def error(self, p):
         """e = K(p) - y_d: a state-only integration unless `p` is kept."""
-        last = self._last
-        if last is not None and np.array_equal(last.p, p):
-            return last.e
+        if self._kept(p):
+            return self._last.e
         return self._integrate(np.array(p, dtype=float), False).y - self.yd
 
     def rhs(self, theta, p):
@@ -216,6 +221,13 @@ class ThetaFlow:
     def last_row(self):
         """(theta, error, dexterity) of the last accepted point."""
         return self._rows[-1][0]
+
+    def final(self, p0):
+        """(theta, error, p) of the last row of :meth:`history` (p a copy)."""
+        if not self._rows:
+            return 0.0, math.nan, np.array(p0, dtype=float)
+        (theta, err, _), _, p = self._rows[-1]
+        return float(theta), float(err), np.array(p, dtype=float)
 
     def history(self, p0):
         """The accepted points as a DataFrame (see PlanResult.history).

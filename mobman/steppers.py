@@ -14,6 +14,8 @@ accepted step at a time, in the manner of scipy's ``OdeSolver``;
     :class:`Exponential`.
 """
 
+import math
+
 import numba
 import numpy as np
 from scipy.integrate import DOP853, RK23, RK45
@@ -21,6 +23,7 @@ from scipy.linalg import expm
 
 from .errors import SingularConfigurationError, check_positive
 from .flows import FlowStop
+from .frozen import frozen
 
 __all__ = ["Stepper", "ScipyStepper", "Euler", "Exponential", "METHODS",
            "SINGULAR", "UNSTABLE", "STEP_FLOOR", "FLOW_RTOL", "FLOW_ATOL",
@@ -295,6 +298,12 @@ class Exponential(Stepper):
 
     def _prepare(self):
         pt = self.point
+        fast = frozen(pt)     # built-in gains: one compiled call
+        if fast is not None:
+            M, lam, V, ve = fast
+            self._frozen = (pt, M, None, None)
+            self._eig = (lam, V, ve)
+            return
         M = pt.J @ pt.G
         nu = pt.move
         self._frozen = (pt, M, nu, None if nu is None else pt.J @ nu)
@@ -339,10 +348,11 @@ class Exponential(Stepper):
             # once when the last trial predicts that this one is accepted
             if 0 < self._ratio * (h / self._h_last) ** 2 < EXP_LIKELY:
                 trial = flow.at(p_new)
-                dev = np.linalg.norm(trial.e - e_pred)
+                d = trial.e - e_pred
             else:
                 trial = None
-                dev = np.linalg.norm(flow.error(p_new) - e_pred)
+                d = flow.error(p_new) - e_pred
+            dev = math.sqrt(d @ d)
             self._ratio, self._h_last = dev / tol if tol > 0 else 0.0, h
             if dev <= tol:
                 break

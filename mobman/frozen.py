@@ -1,0 +1,107 @@
+"""The exponential stepper's frozen flow for the built-in gains, compiled.
+
+Each step of :class:`mobman.steppers.Exponential` freezes, at the point p,
+the gain G (15) or (29), the matrix M = J G of the error equation, its
+eigen-decomposition and the dexterity (12). For the built-in gains
+``"pinv"`` (without a null-space term), ``"extended"`` and ``"adjoint"``
+this module does
+all of that in one compiled call, with the same factorisations as the
+generic path (QR of J^T for J#, as :func:`mobman.jacobian.pseudoinverse`,
+and of the extended Jacobian (19) for J^E#; J J^T for the adjoint's D and
+its determinant); every other gain, including subclasses of these, takes the generic path through
+``Gain.matrix``. :func:`frozen` is the one entry point.
+"""
+
+import numba
+import numpy as np
+
+from .errors import SingularConfigurationError
+from .gains import Adjoint, ExtendedPseudoinverse, Pseudoinverse
+from .jacobian import SINGULAR_THRESHOLD
+
+__all__ = ["frozen", "dexterity"]
+
+
+@numba.njit(cache=True)
+def _pinv_frozen(J):
+    """(G = J#, M = J G, dexterity (12)) from a QR factorisation of J^T."""
+    Q, R = np.linalg.qr(J.T)
+    d = 1.0
+    for i in range(R.shape[0]):
+        d *= R[i, i]
+    d = abs(d)
+    r = J.shape[0]
+    if not d >= SINGULAR_THRESHOLD:
+        return J.T.copy(), np.zeros((r, r)), d
+    G = np.linalg.solve(R, np.ascontiguousarray(Q.T)).T.copy()
+    return G, J @ G, d
+
+
+@numba.njit(cache=True)
+def _extended_frozen(J, J_ext):
+    """(G = J^E#, M = J G, dexterity of the extended Jacobian (19))."""
+    Q, R = np.linalg.qr(J_ext.T)
+    d = 1.0
+    for i in range(R.shape[0]):
+        d *= R[i, i]
+    d = abs(d)
+    r = J.shape[0]
+    if not d >= SINGULAR_THRESHOLD:
+        return J.T.copy(), np.zeros((r, r)), d
+    G = np.linalg.solve(R, np.ascontiguousarray(Q.T)).T[:, :r].copy()
+    return G, J @ G, d
+
+
+@numba.njit(cache=True)
+def dexterity(J):
+    """Dexterity sqrt(det(J J^T)), eq. (12), compiled."""
+    return np.sqrt(max(np.linalg.det(J @ J.T), 0.0))
+
+
+@numba.njit(cache=True)
+def _adjoint_frozen(J):
+    """(G = J^T, M = D = J J^T (11), dexterity (12))."""
+    G = J.T.copy()
+    M = J @ G
+    return G, M, np.sqrt(max(np.linalg.det(M), 0.0))
+
+
+def frozen(point):
+    """The frozen flow at a FlowPoint from the compiled path, or None.
+
+    Returns (M, lam, V, V^T e) and sets the point's gain and dexterity, for
+    a gain that is exactly :class:`~mobman.gains.Pseudoinverse` without a
+    null-space term, :class:`~mobman.gains.ExtendedPseudoinverse` or
+    :class:`~mobman.gains.Adjoint`; None for
+    any other gain (the caller then takes the generic path). A singular
+    configuration raises :class:`~mobman.SingularConfigurationError` as
+    the pseudoinverse does.
+    """
+    gain = point.flow.gain
+    kind = type(gain)
+    if kind is Pseudoinverse and gain._omega is None:
+        G, M, d = _pinv_frozen(point.J)
+        if not d >= SINGULAR_THRESHOLD:
+            raise SingularConfigurationError(d, SINGULAR_THRESHOLD, point.p,
+                                             "dexterity matrix (11)")
+    elif kind is Adjoint:
+        G, M, d = _adjoint_frozen(point.J)
+    elif kind is ExtendedPseudoinverse:
+        G, M, d_ext = _extended_frozen(point.J, point.extended_jacobian())
+        if not d_ext >= SINGULAR_THRESHOLD:
+            raise SingularConfigurationError(d_ext, SINGULAR_THRESHOLD,
+                                             point.p, "extended dexterity "
+                                             "matrix (21)")
+        d = None
+    else:
+        return None
+    point.flow._check(G, "gain G (the algorithm)")
+    # numpy's eigh, as the generic path (LAPACK builds differ in the last
+    # bits, and M = J J# is nearly I, whose eigenvectors are ill-posed)
+    lam, V = np.linalg.eigh(0.5 * (M + M.T))
+    ve = V.T @ point.e
+    G.flags.writeable = False
+    point._G, point._move = G, False
+    if d is not None and point._dexterity is None:   # the history may
+        point.dexterity = d                             # have asked already
+    return M, lam, V, ve

@@ -1,0 +1,117 @@
+"""Throughput: the compiled frozen flow of the built-in gains gives the
+generic path's results, and the benchmark's reference Jacobian is the
+Jacobian (8)."""
+
+import numpy as np
+import pytest
+
+from mobman import EndogenousKinematics, bench, paper, plan
+from mobman.errors import SingularConfigurationError
+from mobman.flows import ThetaFlow
+from mobman.frozen import _pinv_frozen, dexterity, frozen
+from mobman.gains import ALGORITHMS, Adjoint, Pseudoinverse
+from mobman.jacobian import SINGULAR_THRESHOLD
+from mobman.jacobian import dexterity as numpy_dexterity
+
+P0 = paper.initial_configuration()
+#: Starts where the adjoint flow converges and where it stalls (Q).
+STARTS = [[1.0, 0.5, 0.0, 0.0], [-2.0, 1.0, np.pi / 2, 0.0],
+          paper.start_posture("Q")]
+
+
+def generic(name):
+    """The built-in gain as a user-defined subclass: the generic path."""
+    return type(f"User{name}", (ALGORITHMS[name],), {})
+
+
+@pytest.mark.parametrize("name", ["pinv", "extended", "adjoint"])
+@pytest.mark.parametrize("start", STARTS)
+def test_compiled_and_generic_paths_agree(name, start):
+    kin = EndogenousKinematics(paper.robot(), start)
+    fast = plan(kin, P0, paper.YD, algorithm=name, method="exponential")
+    slow = plan(kin, P0, paper.YD, algorithm=generic(name),
+                method="exponential")
+    assert (fast.status, fast.nsteps, fast.njev, fast.nfev) == \
+        (slow.status, slow.nsteps, slow.njev, slow.nfev)
+    np.testing.assert_array_equal(fast.history.to_numpy(),
+                                  slow.history.to_numpy())
+    assert fast.message == slow.message
+
+
+def test_the_paper_stall_is_kept():
+    kin = EndogenousKinematics(paper.robot(), paper.start_posture("Q"))
+    assert plan(kin, P0, paper.YD, algorithm="adjoint",
+                method="exponential").status == 3
+
+
+def point_at(gain, p=P0, start="P"):
+    flow = ThetaFlow(paper.kinematics(start), paper.YD, gain, 1.0, 100)
+    return flow.at(p)
+
+
+@pytest.mark.parametrize("gain", [generic("pinv")(), generic("adjoint")(),
+                                  Pseudoinverse(nullspace="dexterity"),
+                                  ALGORITHMS["damped"]()])
+def test_other_gains_take_the_generic_path(gain):
+    assert frozen(point_at(gain)) is None
+
+
+@pytest.mark.parametrize("gain", [Pseudoinverse(), Adjoint(),
+                                  ALGORITHMS["extended"]()])
+def test_frozen_flow_is_the_gains(gain):
+    pt = point_at(gain)
+    G = type(gain).matrix(gain, pt)          # the generic gain
+    M, lam, V, ve = frozen(pt)
+    np.testing.assert_allclose(pt.G, G, atol=1e-13)
+    np.testing.assert_allclose(M, pt.J @ G, atol=1e-13)
+    np.testing.assert_allclose(V @ np.diag(lam) @ V.T, 0.5 * (M + M.T),
+                               atol=1e-12)
+    np.testing.assert_allclose(ve, V.T @ pt.e, atol=1e-14)
+    assert pt.dexterity == pytest.approx(numpy_dexterity(pt.J), rel=1e-12)
+
+
+def test_singular_jacobian_is_refused_on_the_compiled_path():
+    J = np.zeros((3, 13))
+    J[0, 0] = J[1, 1] = 1.0                  # rank 2
+    assert _pinv_frozen(J)[2] < SINGULAR_THRESHOLD
+
+    class Rank2(ThetaFlow):
+        def _integrate(self, p, derivatives):
+            ev = super()._integrate(p, derivatives)
+            ev.J.flags.writeable = True
+            ev.J[:] = J
+            return ev
+    flow = Rank2(paper.kinematics("P"), paper.YD, Pseudoinverse(), 1.0, 10)
+    with pytest.raises(SingularConfigurationError):
+        frozen(flow.at(P0))
+
+
+def test_compiled_dexterity_is_numpys():
+    kin = paper.kinematics("R")
+    rng = np.random.default_rng(1)
+    for _ in range(10):
+        J = kin.jacobian(P0 + 0.5 * rng.normal(size=P0.size))
+        assert dexterity(J) == numpy_dexterity(J)
+
+
+def test_reference_jacobian_is_the_jacobian():
+    kin, points = bench.bench_configurations()
+    ref = bench.Reference(kin)
+    for p in points:
+        np.testing.assert_allclose(ref(p), kin.jacobian(p), rtol=0,
+                                   atol=1e-12)
+
+
+def test_reference_refuses_another_model():
+    from mobman.model import MobileManipulator, rtr_arm, unicycle
+    kin = EndogenousKinematics(MobileManipulator(unicycle(), rtr_arm()),
+                               [0.0, 0.0, 0.0])
+    with pytest.raises(ValueError, match="car with the RTR arm"):
+        bench.Reference(kin)
+
+
+def test_plan_benchmark_rows():
+    row, = bench.plan_benchmark(grid={"exponential": (1, 2)}, rounds=1)
+    assert row["plans"] == 2 * len(paper.ALGORITHMS)
+    assert row["jacobians"] > 0 and row["njev"] > 0
+    assert 0 < row["kernel_share"] < 1
