@@ -21,6 +21,7 @@ import math
 import numpy as np
 import pandas as pd
 
+from .frozen import all_finite
 from .frozen import dexterity as _dexterity
 
 __all__ = ["ThetaFlow", "FlowPoint", "FlowStop", "MESSAGES"]
@@ -50,7 +51,7 @@ class FlowStop(Exception):
 
 
 def _finite(a):
-    return bool(np.isfinite(a).all())
+    return all_finite(a) if a.dtype == np.float64 else bool(np.isfinite(a).all())
 
 
 class FlowPoint:
@@ -119,8 +120,14 @@ class FlowPoint:
     def extended_jacobian(self):
         """Extended Jacobian (19) at p."""
         ev, ext = self._ev, self.kin._extension()
-        Cb, Db = ext.derivatives(ev.qT, ev.x)
-        return np.vstack([self.J, np.hstack([Cb @ ev.S, Db])])
+        J, S = self.J, ev.S
+        r, nu = J.shape[0], S.shape[1]
+        Cb, Db = np.zeros((ext.r, S.shape[0])), np.zeros((ext.r, ext.p))
+        ext.k_q(ev.qT, ev.x, ext.params, Cb)
+        ext.k_x(ev.qT, ev.x, ext.params, Db)
+        out = np.empty((r + ext.r, J.shape[1]))
+        out[:r], out[r:, :nu], out[r:, nu:] = J, Cb @ S, Db
+        return out
 
 
 class ThetaFlow:

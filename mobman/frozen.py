@@ -19,7 +19,15 @@ from .errors import SingularConfigurationError
 from .gains import Adjoint, ExtendedPseudoinverse, Pseudoinverse
 from .jacobian import SINGULAR_THRESHOLD
 
-__all__ = ["frozen", "dexterity"]
+__all__ = ["frozen", "dexterity", "all_finite"]
+
+try:    # numpy.linalg.eigh without its Python wrapper (M is finite here)
+    from numpy.linalg import _umath_linalg
+
+    def _eigh(a):
+        return _umath_linalg.eigh_lo(a, signature="d->dd")
+except (ImportError, AttributeError):    # pragma: no cover
+    _eigh = np.linalg.eigh
 
 
 @numba.njit(cache=True)
@@ -50,6 +58,15 @@ def _extended_frozen(J, J_ext):
         return J.T.copy(), np.zeros((r, r)), d
     G = np.linalg.solve(R, np.ascontiguousarray(Q.T)).T[:, :r].copy()
     return G, J @ G, d
+
+
+@numba.njit(cache=True)
+def all_finite(a):
+    """Whether every entry of `a` is finite (np.isfinite(a).all()), compiled."""
+    for v in a.flat:
+        if not np.isfinite(v):
+            return False
+    return True
 
 
 @numba.njit(cache=True)
@@ -98,7 +115,7 @@ def frozen(point):
     point.flow._check(G, "gain G (the algorithm)")
     # numpy's eigh, as the generic path (LAPACK builds differ in the last
     # bits, and M = J J# is nearly I, whose eigenvectors are ill-posed)
-    lam, V = np.linalg.eigh(0.5 * (M + M.T))
+    lam, V = _eigh(0.5 * (M + M.T))
     ve = V.T @ point.e
     G.flags.writeable = False
     point._G, point._move = G, False

@@ -193,26 +193,37 @@ class EndogenousKinematics:
         """
         return self._integrate(self.check(p).copy(), derivatives)
 
+    def _sizes(self):
+        """(robot, platform, arm, lam shape, r, n, size, h), kept per robot."""
+        robot = self.robot
+        sizes = self.__dict__.get("_sizes_kept")
+        if sizes is None or sizes[0] is not robot:
+            pl, arm = robot.platform, robot.arm
+            sizes = (robot, pl, arm, (pl.m, self.basis.size), arm.r, pl.n,
+                     self.size, self.T / self.steps)
+            self._sizes_kept = sizes
+        return sizes
+
     def _integrate(self, p, derivatives):
         """:meth:`evaluate` on a float vector the caller owns, unchecked."""
-        pl, arm = self.robot.platform, self.robot.arm
-        lam = p[:self._nu].reshape(pl.m, self.basis.size)
-        h = self.T / self.steps
+        _, pl, arm, shape, r, n, size, h = self._sizes()
+        nu = self._nu
+        lam = p[:nu].reshape(shape)
         if derivatives:
             q, S = self._kernel.rk4_sensitivities(pl.params, self._q0k, lam,
                                                   self._phi, h)
         else:
             q = self._kernel.rk4_states(pl.params, self._q0k, lam, self._phi, h)
             S = None
-        qT, x = q[-1], p[self._nu:]
-        y = np.empty(arm.r)
+        qT, x = q[-1], p[nu:]
+        y = np.empty(r)
         arm.k(qT, x, arm.params, y)
         J = None
         if derivatives:
-            C, J = np.empty((arm.r, pl.n)), np.empty((arm.r, self.size))
+            C, J = np.empty((r, n)), np.empty((r, size))
             arm.k_q(qT, x, arm.params, C)
-            arm.k_x(qT, x, arm.params, J[:, self._nu:])
-            np.matmul(C, S, out=J[:, :self._nu])
+            arm.k_x(qT, x, arm.params, J[:, nu:])
+            np.matmul(C, S, out=J[:, :nu])
         return Evaluation(p, qT, x, y, S, J)
 
     def _states(self, p):
