@@ -9,8 +9,10 @@ Times, in one process and side by side:
   ``scipy.optimize.least_squares`` takes by default (sqrt(eps) max(1, |p_i|));
 
 each with its largest deviation from a DOP853 reference (rtol = atol =
-1e-12) of the same Jacobian; then the cost of one plan in reference
-Jacobians with the kernel's share of it (:func:`plan_benchmark`), the nine
+1e-12) of the same Jacobian; then the cost of one plan, for RK45 and the
+exponential stepper, in units of :func:`reference_jacobian` (a plain
+compiled RK4 of the car with the RTR arm and its sensitivities, the
+issue's unit), with the kernel's share of it (:func:`plan_benchmark`), the nine
 runs of the paper and a 50 x 50 convergence atlas of the three algorithms
 (:mod:`mobman.atlas`).
 """
@@ -334,16 +336,18 @@ def report(repeat=5, number=2000, with_atlas=True):
         lines.append(f"{name:53s} {t * 1e6:8.1f} µs {t / base:7.1f}x {d:10.1e}")
     plans = plan_benchmark()
     lines += ["", "one plan with the atlas's options (paper.ALGORITHMS from a "
-              "polar grid of starts), in reference Jacobians J_ref (one "
-              "bench.reference_jacobian, a plain compiled RK4, at a new "
-              f"point, timed side by side: {plans[0]['reference_seconds'] * 1e6:.0f} µs, "
+              "polar grid of starts), in reference Jacobians J_rk4 (one "
+              "bench.reference_jacobian, a plain compiled RK4 of the state "
+              "and its sensitivities, at a new point, CPU time side by "
+              f"side: {plans[0]['reference_seconds'] * 1e6:.0f} µs; one "
+              "kin.jacobian is "
               f"{plans[0]['jacobian_seconds'] / plans[0]['reference_seconds']:.2f} "
-              "J_ref per kin.jacobian)",
+              "J_rk4)",
               f"{'method':12s} {'plans':>5s} {'cost':>12s} {'njev':>6s} "
               f"{'nfev':>6s} {'kernel share':>12s}"]
     for row in plans:
         lines.append(f"{row['method']:12s} {row['plans']:5d} "
-                     f"{row['jacobians']:6.1f} J_ref {row['njev']:6.1f} "
+                     f"{row['jacobians']:6.1f} J_rk4 {row['njev']:6.1f} "
                      f"{row['nfev']:6.1f} {100 * row['kernel_share']:10.0f} %")
     seconds, table = runs_benchmark()
     ok = int(table.converged.sum())

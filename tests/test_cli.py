@@ -62,3 +62,6 @@ def test_bench_prints_three_methods_and_runs():
     assert res.returncode == 0, res.stderr
     assert "kin.jacobian" in res.stdout and "solve_ivp" in res.stdout
     assert "forward differences" in res.stdout and "nine paper runs" in res.stdout
+    for method in ("exponential", "RK45"):     # plan cost in J_rk4, share
+        line = next(x for x in res.stdout.splitlines() if x.startswith(method))
+        assert "J_rk4" in line and "%" in line
