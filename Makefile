@@ -144,7 +144,7 @@ notebooks: $(STAMP) ## re-execute notebooks in place (NB=notebooks/07_simulation
 atlas-cache: $(STAMP) ## recompute missing or stale atlas tables INTO notebooks/atlas_cache (tracked)
 	rm -rf $(BUILD)/atlas-refresh
 	$(KERNEL_ENV) env -u MOBMAN_ATLAS_WRITE_DIR $(BIN)/python notebooks/execute.py -j $(JOBS) \
-	  --cache $(BUILD)/atlas-refresh $(or $(NB),$(NOTEBOOKS))
+	  --cache $(BUILD)/atlas-refresh $(or $(NB),$(NOTEBOOKS) $(TEXT_NOTEBOOKS))
 	rm -rf $(BUILD)/atlas-refresh
 	git status --short notebooks/atlas_cache 2>/dev/null || true
 

@@ -129,23 +129,45 @@ def run_all(**options):
 
 
 def robustness(q04_values=(0.0, np.pi / 8, np.pi / 6, np.pi / 4),
-               x02_values=(X02, 2.0, 0.5), **options):
+               x02_values=(X02, 2.0, 0.5), cache_dir=None, **options):
     """The nine runs for each reconstructed (q04, x02): a long table.
 
     Columns ``q04, x02, start, algorithm, converged, theta_final``; the
     values the scan does not show are varied one grid at a time.
+    With `cache_dir`, the table is loaded from (or computed into) the
+    checked table cache of :func:`mobman.tables.run_cached`, one run per
+    row; `options` must then be JSON-able.
     """
+    tasks = [(float(q04), float(x02), start, algorithm)
+             for q04 in q04_values for x02 in x02_values
+             for start in START_POINTS for algorithm in ALGORITHMS]
+    if cache_dir is None:
+        return pd.DataFrame(robustness_batch(tasks, options),
+                            columns=_ROBUSTNESS_COLUMNS)
+    from .tables import run_cached
+    from .peers._cache import SerialExecutor
+    table = run_cached(robustness_batch, tasks, dict(options),
+                       _ROBUSTNESS_COLUMNS, _ROBUSTNESS_DTYPES,
+                       name="paper-robustness", executor=SerialExecutor(),
+                       progress=False, cache_dir=cache_dir)
+    return table
+
+
+_ROBUSTNESS_COLUMNS = ["q04", "x02", "start", "algorithm", "converged",
+                       "theta_final"]
+_ROBUSTNESS_DTYPES = {"q04": float, "x02": float, "start": str,
+                      "algorithm": str, "converged": bool,
+                      "theta_final": float}
+
+
+def robustness_batch(tasks, options):
+    """Rows of :func:`robustness` for tasks ``(q04, x02, start, algorithm)``."""
     rows = []
-    for q04 in q04_values:
-        for x02 in x02_values:
-            for start in START_POINTS:
-                for algorithm in ALGORITHMS:
-                    res = run(start, algorithm, q04=q04, x02=x02, **options)
-                    rows.append({"q04": q04, "x02": x02, "start": start,
-                                 "algorithm": algorithm,
-                                 "converged": bool(res.success),
-                                 "theta_final": res.theta})
-    return pd.DataFrame(rows)
+    for q04, x02, start, algorithm in tasks:
+        res = run(start, algorithm, q04=q04, x02=x02, **options)
+        rows.append((q04, x02, start, algorithm, bool(res.success),
+                     float(res.theta)))
+    return rows
 
 
 def truncation(harmonics=(1, 2, 3, 4, 5), **options):

@@ -112,7 +112,8 @@ def failing(table):
         or "none"
 
 
-def euler_table(steps=(0.1, 0.05), q04_values=(0.0, np.pi / 4)):
+def euler_table(steps=(0.1, 0.05), q04_values=(0.0, np.pi / 4),
+                cache_dir=None):
     """Each paper run under RK45 and under explicit Euler at each step.
 
     The paper does not say how it integrated theta. Explicit Euler on the
@@ -127,24 +128,49 @@ def euler_table(steps=(0.1, 0.05), q04_values=(0.0, np.pi / 4)):
         ``algorithm``, ``converged``, ``theta_final``, ``h_gamma_lmax``
         (h gamma lambda_max(D) along the RK45 run, for each step; NaN for
         RK45 itself).
+
+    With `cache_dir`, the table is loaded from (or computed into) the
+    checked table cache of :func:`mobman.tables.run_cached`.
     """
-    rows = []
-    for q04 in q04_values:
-        for start in paper.START_POINTS:
-            for alg in paper.ALGORITHMS:
-                ref = paper.run(start, alg, q04=q04)
-                lam = lambda_max(ref)
-                rows.append(dict(q04=q04, integration="RK45", start=start,
-                                 algorithm=alg, converged=bool(ref.success),
-                                 theta_final=ref.theta, h_gamma_lmax=np.nan))
-                for h in steps:
-                    r = paper.run(start, alg, q04=q04, method="euler", step=h)
-                    rows.append(dict(q04=q04, integration=f"Euler h={h:g}",
-                                     start=start, algorithm=alg,
-                                     converged=bool(r.success),
-                                     theta_final=r.theta,
-                                     h_gamma_lmax=h * paper.GAMMA * lam))
-    return pd.DataFrame(rows)
+    tasks = [(float(q04), start, alg, None if h is None else float(h))
+             for q04 in q04_values for start in paper.START_POINTS
+             for alg in paper.ALGORITHMS for h in (None, *steps)]
+    if cache_dir is None:
+        return pd.DataFrame(euler_batch(tasks, {}), columns=_EULER_COLUMNS)
+    from .peers._cache import SerialExecutor
+    from .tables import run_cached
+    return run_cached(euler_batch, tasks, {}, _EULER_COLUMNS, _EULER_DTYPES,
+                      name="report-euler", executor=SerialExecutor(),
+                      progress=False, cache_dir=cache_dir)
+
+
+_EULER_COLUMNS = ["q04", "integration", "start", "algorithm", "converged",
+                  "theta_final", "h_gamma_lmax"]
+_EULER_DTYPES = {"q04": float, "integration": str, "start": str,
+                 "algorithm": str, "converged": bool, "theta_final": float,
+                 "h_gamma_lmax": float}
+
+
+def euler_batch(tasks, settings):
+    """Rows of :func:`euler_table` for tasks ``(q04, start, alg, step)``.
+
+    A step of None is the RK45 run; each Euler row needs lambda_max along
+    the RK45 run, computed once per (q04, start, alg) in the batch.
+    """
+    lams, rows = {}, []
+    for q04, start, alg, h in tasks:
+        key = (q04, start, alg)
+        if h is None or key not in lams:
+            ref = paper.run(start, alg, q04=q04)
+            lams[key] = lambda_max(ref)
+        if h is None:
+            rows.append((q04, "RK45", start, alg, bool(ref.success),
+                         float(ref.theta), np.nan))
+        else:
+            r = paper.run(start, alg, q04=q04, method="euler", step=h)
+            rows.append((q04, f"Euler h={h:g}", start, alg, bool(r.success),
+                         float(r.theta), h * paper.GAMMA * lams[key]))
+    return rows
 
 
 def _runs_with(name, value):
@@ -168,8 +194,16 @@ def _runs_with(name, value):
     return pd.DataFrame(rows)
 
 
-def reading_effects(names=tuple(READINGS)):
+def reading_effects(names=tuple(READINGS), cache_dir=None):
     """The nine runs for each plausible reading of each unreadable value.
+
+    Parameters
+    ----------
+    names : sequence of str
+        Keys of :data:`READINGS`.
+    cache_dir : str or Path, optional
+        Load the table from (or compute it into) the checked table cache
+        of :func:`mobman.tables.run_cached`; None: compute it here.
 
     Returns
     -------
@@ -180,20 +214,38 @@ def reading_effects(names=tuple(READINGS)):
         and ``theta_shift`` (largest |theta_final - ours| over the runs
         that converge under both readings).
     """
+    tasks = [(name, float(value), i == 0) for name in names
+             for i, value in enumerate(READINGS[name][1])]
+    if cache_dir is None:
+        return pd.DataFrame(reading_batch(tasks, {}), columns=_READING_COLUMNS)
+    from .peers._cache import SerialExecutor
+    from .tables import run_cached
+    return run_cached(reading_batch, tasks, {}, _READING_COLUMNS,
+                      _READING_DTYPES, name="report-readings",
+                      executor=SerialExecutor(), progress=False,
+                      cache_dir=cache_dir)
+
+
+_READING_COLUMNS = ["value", "reading", "ours", "failing", "converged",
+                    "theta_shift"]
+_READING_DTYPES = {"value": str, "reading": float, "ours": bool,
+                   "failing": str, "converged": int, "theta_shift": float}
+
+
+def reading_batch(tasks, settings):
+    """Rows of :func:`reading_effects` for tasks ``(name, value, ours)``.
+
+    The runs under our readings are computed once per batch.
+    """
     base = _runs_with("q04", paper.Q04)
     rows = []
-    for name in names:
-        _, readings = READINGS[name]
-        for i, value in enumerate(readings):
-            t = base if i == 0 else _runs_with(name, value)
-            ok = t.converged & base.converged
-            shift = np.abs(t.theta_final[ok] - base.theta_final[ok])
-            rows.append({"value": name, "reading": value, "ours": i == 0,
-                         "failing": failing(t),
-                         "converged": int(t.converged.sum()),
-                         "theta_shift": float(shift.max()) if ok.any()
-                         else np.nan})
-    return pd.DataFrame(rows)
+    for name, value, ours in tasks:
+        t = base if ours else _runs_with(name, value)
+        ok = t.converged & base.converged
+        shift = np.abs(t.theta_final[ok] - base.theta_final[ok])
+        rows.append((name, value, ours, failing(t), int(t.converged.sum()),
+                     float(shift.max()) if ok.any() else np.nan))
+    return rows
 
 
 #: Below this dexterity (12) a stalled run is near a singular configuration
