@@ -170,24 +170,43 @@ def robustness_batch(tasks, options):
     return rows
 
 
-def truncation(harmonics=(1, 2, 3, 4, 5), **options):
+def truncation(harmonics=(1, 2, 3, 4, 5), cache_dir=None, **options):
     """The nine runs with 1..5 harmonics per control: a long table.
 
     Columns ``harmonics, start, algorithm, converged, theta_final,
     dexterity_initial`` (dexterity (12) of the initial configuration,
     which does not depend on the algorithm) and ``min_dexterity``.
+    With `cache_dir`, the table is loaded from (or computed into) the
+    checked table cache of :func:`mobman.tables.run_cached`, one run per
+    row; `options` must then be JSON-able.
     """
+    tasks = [(int(h), start, algorithm) for h in harmonics
+             for start in START_POINTS for algorithm in ALGORITHMS]
+    if cache_dir is None:
+        return pd.DataFrame(truncation_batch(tasks, options),
+                            columns=_TRUNCATION_COLUMNS)
+    from .peers._cache import SerialExecutor
+    from .tables import run_cached
+    return run_cached(truncation_batch, tasks, dict(options),
+                      _TRUNCATION_COLUMNS, _TRUNCATION_DTYPES,
+                      name="paper-truncation", executor=SerialExecutor(),
+                      progress=False, cache_dir=cache_dir)
+
+
+_TRUNCATION_COLUMNS = ["harmonics", "start", "algorithm", "converged",
+                       "theta_final", "dexterity_initial", "min_dexterity"]
+_TRUNCATION_DTYPES = {"harmonics": int, "start": str, "algorithm": str,
+                      "converged": bool, "theta_final": float,
+                      "dexterity_initial": float, "min_dexterity": float}
+
+
+def truncation_batch(tasks, options):
+    """Rows of :func:`truncation` for tasks ``(harmonics, start, algorithm)``."""
     rows = []
-    for h in harmonics:
-        for start in START_POINTS:
-            d0 = kinematics(start, harmonics=h).dexterity(
-                initial_configuration(harmonics=h))
-            for algorithm in ALGORITHMS:
-                res = run(start, algorithm, harmonics=h, **options)
-                rows.append({"harmonics": h, "start": start,
-                             "algorithm": algorithm,
-                             "converged": bool(res.success),
-                             "theta_final": res.theta,
-                             "dexterity_initial": d0,
-                             "min_dexterity": float(res.history.dexterity.min())})
-    return pd.DataFrame(rows)
+    for h, start, algorithm in tasks:
+        d0 = kinematics(start, harmonics=h).dexterity(
+            initial_configuration(harmonics=h))
+        res = run(start, algorithm, harmonics=h, **options)
+        rows.append((h, start, algorithm, bool(res.success), float(res.theta),
+                     float(d0), float(res.history.dexterity.min())))
+    return rows

@@ -16,7 +16,8 @@ def cache(tmp_path, monkeypatch):
 @pytest.mark.parametrize("make", [
     lambda **kw: paper.robustness(q04_values=(0.0,), x02_values=(0.5,), **kw),
     lambda **kw: report.euler_table(steps=(0.1,), q04_values=(np.pi / 4,), **kw),
-], ids=["robustness", "euler_table"])
+    lambda **kw: paper.truncation(harmonics=(1,), **kw),
+], ids=["robustness", "euler_table", "truncation"])
 def test_cached_equals_computed(make, cache):
     plain = make()
     first = make(cache_dir=cache)
