@@ -87,7 +87,15 @@ class FlowPoint:
     def move(self):
         """The null-space move nu of (16), not scaled by gamma, or None."""
         if self._move is None:
-            nu = self.flow.gain.move(self, self.G)
+            # the term may evaluate the model (the dexterity gradient does):
+            # those Jacobians are the run's, and the caller's kin keeps its own
+            kin = self.kin
+            kept = (kin.njev, kin._last, kin._last_states)
+            try:
+                nu = self.flow.gain.move(self, self.G)
+            finally:
+                self.flow.njev += kin.njev - kept[0]
+                kin.njev, kin._last, kin._last_states = kept
             if nu is None:
                 nu = False
             else:

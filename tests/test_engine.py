@@ -289,3 +289,17 @@ def test_engine_modules_are_documented(name):
         obj = getattr(module, attr)
         if inspect.isfunction(obj) or inspect.isclass(obj):
             assert obj.__doc__, f"{name}.{attr} has no docstring"
+
+
+def test_the_null_space_terms_jacobians_are_counted_and_kin_left_alone():
+    """The dexterity gradient of (16) evaluates J 2 x size times per point."""
+    kin = paper.kinematics("Q")
+    p0 = paper.initial_configuration()
+    before = (kin.njev, kin.q0.copy())
+    plain = plan(kin, p0, paper.YD, algorithm="pinv", method="exponential")
+    seek = plan(kin, p0, paper.YD, algorithm="pinv", method="exponential",
+                nullspace="dexterity", nullspace_gain=0.5)
+    assert seek.success and plain.success
+    # at least one gradient (2 x size Jacobians) per accepted step
+    assert seek.njev - plain.njev >= 2 * kin.size * seek.nsteps
+    assert kin.njev == before[0] and np.array_equal(kin.q0, before[1])
