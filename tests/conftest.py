@@ -23,3 +23,10 @@ def configurations(kin):
 def paper_runs():
     """The nine runs of the paper: (table, results)."""
     return paper.run_all()
+
+
+@pytest.fixture(autouse=True)
+def _atlas_tables_where_the_test_says(monkeypatch):
+    """`make` exports MOBMAN_ATLAS_WRITE_DIR for the notebooks; a unit test's
+    sweeps read and write only the cache_dir it names."""
+    monkeypatch.delenv("MOBMAN_ATLAS_WRITE_DIR", raising=False)
