@@ -258,6 +258,7 @@ def test_sweep_checks_every_option_before_any_work(kwargs, match):
         atlas.sweep(**args, executor=NoWork(), progress=False)
 
 
+@pytest.mark.slow
 def test_sweep_table_keeps_its_parameters(tmp_path):
     table = atlas.sweep([2.0], [0.0, np.pi], algorithms=("pinv",),
                         executor=cf.ThreadPoolExecutor(1), progress=False,

@@ -110,7 +110,9 @@ def test_bench_prints_three_methods_and_runs():
 
 
 @pytest.mark.slow
-def test_reproduce_is_byte_identical_and_heals_a_killed_run(tmp_path):
+def test_reproduce_is_byte_identical_and_heals_a_killed_run(tmp_path, monkeypatch):
+    # provenance.json records the date of the run, or SOURCE_DATE_EPOCH's
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", "1765584000")
     first, second = tmp_path / "first", tmp_path / "second"
     assert mobman("reproduce", "--out", str(first)).returncode == 0
     killed = subprocess.run([sys.executable, "-c", KILLED_RUN, "reproduce",

@@ -47,6 +47,7 @@ def _height_k(q, x, c, out):
         out[2] = np.nan
 
 
+@pytest.mark.slow
 def test_nan_from_a_task_map_is_a_non_finite_status():
     arm = rtr_arm()
     broken = TaskMap("broken arm", arm.joints, arm.outputs, _height_k,

@@ -131,6 +131,7 @@ def test_task_map_non_finite_at_the_start():
         EndogenousKinematics(robot, [1.0, 0.0, 0.0])
 
 
+@pytest.mark.slow
 def test_a_good_user_model_matches_mobman_s_own():
     mine = MobileManipulator(Platform("user unicycle", ("q1", "q2", "q3"),
                                       ("u1", "u2"), good_fields), rtr_arm())

@@ -102,6 +102,7 @@ def test_reference_jacobian_is_the_jacobian():
                                    atol=1e-12)
 
 
+@pytest.mark.slow
 def test_reference_refuses_another_model():
     from mobman.model import MobileManipulator, rtr_arm, unicycle
     kin = EndogenousKinematics(MobileManipulator(unicycle(), rtr_arm()),
