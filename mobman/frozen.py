@@ -31,13 +31,19 @@ except (ImportError, AttributeError):    # pragma: no cover
 
 
 @numba.njit(cache=True)
-def _pinv_frozen(J):
-    """(G = J#, M = J G, dexterity (12)) from a QR factorisation of J^T."""
-    Q, R = np.linalg.qr(J.T)
+def _qr_dexterity(A):
+    """Q, R of A^T and |det R|, the dexterity (12) of A."""
+    Q, R = np.linalg.qr(A.T)
     d = 1.0
     for i in range(R.shape[0]):
         d *= R[i, i]
-    d = abs(d)
+    return Q, R, abs(d)
+
+
+@numba.njit(cache=True)
+def _pinv_frozen(J):
+    """(G = J#, M = J G, dexterity (12)) from a QR factorisation of J^T."""
+    Q, R, d = _qr_dexterity(J)
     r = J.shape[0]
     if not d >= SINGULAR_THRESHOLD:
         return J.T.copy(), np.zeros((r, r)), d
@@ -48,11 +54,7 @@ def _pinv_frozen(J):
 @numba.njit(cache=True)
 def _extended_frozen(J, J_ext):
     """(G = J^E#, M = J G, dexterity of the extended Jacobian (19))."""
-    Q, R = np.linalg.qr(J_ext.T)
-    d = 1.0
-    for i in range(R.shape[0]):
-        d *= R[i, i]
-    d = abs(d)
+    Q, R, d = _qr_dexterity(J_ext)
     r = J.shape[0]
     if not d >= SINGULAR_THRESHOLD:
         return J.T.copy(), np.zeros((r, r)), d

@@ -1,8 +1,8 @@
 """The set-up of the paper's Section 4, and its nine runs.
 
 Values that the scan of the paper does not let us read are *reconstructed*
-(see ``shared/paper/reading.md`` and the book's reproduction report); each
-is marked so below.
+(the book's reproduction report quotes the scan for each one and measures
+its effect over the plausible readings); each is marked so below.
 
 Constants
 ---------

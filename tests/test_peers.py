@@ -199,7 +199,7 @@ def square_batch(tasks, settings):
 
 
 def _run(folder, tasks=((1.0,), (2.0,), (3.0,)), k=1.0,
-         run=_cache.standin_run_cached):
+         run=_cache.run_cached):
     return run(square_batch, list(tasks), {"k": k},
                              ["a", "b"], {"a": float, "b": float},
                              name="test", executor=_cache.SerialExecutor(),
@@ -219,7 +219,8 @@ def test_run_cached_computes_loads_and_validates(tmp_path, monkeypatch):
                if p.read_text().count("\n") == 4 and "4" in p.read_text()
                and "8" not in p.read_text())
     csv.write_text(csv.read_text().replace("9", "10"))   # corrupted content
-    assert not _run(tmp_path).attrs["loaded"] and len(CALLS) == 3
+    with pytest.warns(UserWarning, match="content hash differs"):
+        assert not _run(tmp_path).attrs["loaded"] and len(CALLS) == 3
 
 
 def test_run_cached_writes_to_the_write_dir(tmp_path, monkeypatch):
@@ -234,13 +235,13 @@ def test_run_cached_warns_when_it_cannot_write(tmp_path, monkeypatch):
     monkeypatch.delenv("MOBMAN_ATLAS_WRITE_DIR", raising=False)
     blocker = tmp_path / "file"
     blocker.write_text("not a folder")
-    with pytest.warns(UserWarning, match="could not write"):
+    with pytest.warns(UserWarning, match="cannot save the table"):
         t = _run(blocker / "sub")
     assert list(t.b) == [1.0, 4.0, 9.0]
 
 
 def test_the_run_cached_in_use_computes_then_loads(tmp_path, monkeypatch):
-    # whichever run_cached the grids use (the atlas's, else the stand-in)
+    # the run_cached the grids use
     monkeypatch.delenv("MOBMAN_ATLAS_WRITE_DIR", raising=False)
     first = _run(tmp_path, run=_cache.run_cached)
     again = _run(tmp_path, run=_cache.run_cached)
