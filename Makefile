@@ -66,7 +66,7 @@ $(STAMP): $(LOCK) pyproject.toml
 	@mkdir -p $(BUILD); t0=$$(date +%s.%N); \
 	if [ -n "$(UV)" ]; then \
 	  test -x $(BIN)/python || "$(UV)" venv --quiet --python "$$(command -v $(PYTHON))" $(VENV); \
-	  VIRTUAL_ENV=$(abspath $(VENV)) "$(UV)" pip install --quiet -r $(LOCK); \
+	  VIRTUAL_ENV=$(abspath $(VENV)) "$(UV)" pip install --quiet --compile-bytecode -r $(LOCK); \
 	  VIRTUAL_ENV=$(abspath $(VENV)) "$(UV)" pip install --quiet --no-deps --no-build-isolation -e .; \
 	else \
 	  test -x $(BIN)/python || $(PYTHON) -m venv $(VENV); \

@@ -142,6 +142,10 @@ def animation(result, frames=40, dpi=60):
 
     fig = paths_figure(result)
     fig.set_dpi(dpi)
+    # lay the figure out once; every frame keeps that layout (the constrained
+    # layout took half of each frame's drawing time, and frames only move the robot)
+    fig.draw_without_rendering()
+    fig.set_layout_engine("none")
     ax = fig.axes[0]
     steps = result.kin.steps
     index = np.linspace(0, steps, frames).round().astype(int)
