@@ -16,12 +16,13 @@ A value that is not finite ends the run: the flow raises
 where the value came from, and the stepper turns it into its status.
 """
 
+import functools
 import math
 
 import numpy as np
 import pandas as pd
 
-from .frozen import all_finite
+from .frozen import all_finite, equal
 from .frozen import dexterity as _dexterity
 
 __all__ = ["ThetaFlow", "FlowPoint", "FlowStop", "MESSAGES"]
@@ -204,9 +205,13 @@ class ThetaFlow:
     def _kept(self, p):
         """Whether the last point is at `p` (equal floats, as array_equal)."""
         last = self._last
-        return last is not None and (p is last.p or (
-            isinstance(p, np.ndarray) and p.shape == last.p.shape
-            and bool((p == last.p).all())))
+        if last is None or p is last.p:
+            return last is not None
+        if not (isinstance(p, np.ndarray) and p.shape == last.p.shape):
+            return False
+        if p.dtype == np.float64:
+            return equal(p, last.p)
+        return bool((p == last.p).all())
 
     def at(self, p):
         """The :class:`FlowPoint` at `p` (one integration, kept)."""
@@ -259,6 +264,12 @@ class ThetaFlow:
             data = np.hstack([np.full((1, 3 + len(self.yd)), np.nan),
                               p0[None, :]])
             data[0, 0] = 0.0
-        return pd.DataFrame(data, columns=[
-            "theta", "error", "dexterity",
-            *[f"e{i + 1}" for i in range(len(self.yd))], *kin.names])
+        return pd.DataFrame(data, columns=_columns(len(self.yd),
+                                                   tuple(kin.names)))
+
+
+@functools.lru_cache(maxsize=64)
+def _columns(r, names):
+    """The history's column index (an immutable pandas Index, shared)."""
+    return pd.Index(["theta", "error", "dexterity",
+                     *[f"e{i + 1}" for i in range(r)], *names])

@@ -19,7 +19,7 @@ from .errors import SingularConfigurationError
 from .gains import Adjoint, ExtendedPseudoinverse, Pseudoinverse
 from .jacobian import SINGULAR_THRESHOLD
 
-__all__ = ["frozen", "dexterity", "all_finite"]
+__all__ = ["frozen", "dexterity", "all_finite", "equal"]
 
 try:    # numpy.linalg.eigh without its Python wrapper (M is finite here)
     from numpy.linalg import _umath_linalg
@@ -67,6 +67,19 @@ def all_finite(a):
     """Whether every entry of `a` is finite (np.isfinite(a).all()), compiled."""
     for v in a.flat:
         if not np.isfinite(v):
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def equal(a, b):
+    """Whether float arrays of one shape are equal entry by entry, compiled.
+
+    As ``(a == b).all()``: NaN equals nothing.
+    """
+    fa, fb = a.ravel(), b.ravel()
+    for i in range(fa.size):
+        if not fa[i] == fb[i]:
             return False
     return True
 

@@ -8,7 +8,7 @@ import pytest
 from mobman import EndogenousKinematics, bench, paper, plan
 from mobman.errors import SingularConfigurationError
 from mobman.flows import ThetaFlow
-from mobman.frozen import _pinv_frozen, dexterity, frozen
+from mobman.frozen import _pinv_frozen, dexterity, equal, frozen
 from mobman.gains import ALGORITHMS, Adjoint, Pseudoinverse
 from mobman.jacobian import SINGULAR_THRESHOLD
 from mobman.jacobian import dexterity as numpy_dexterity
@@ -92,6 +92,30 @@ def test_compiled_dexterity_is_numpys():
     for _ in range(10):
         J = kin.jacobian(P0 + 0.5 * rng.normal(size=P0.size))
         assert dexterity(J) == numpy_dexterity(J)
+
+
+def test_compiled_equal_is_numpys():
+    rng = np.random.default_rng(3)
+    a = rng.normal(size=(4, 3))
+    for b in (a.copy(), a + 1e-16 * (a == a.max()), np.where(a == a.min(), np.nan, a)):
+        assert equal(a, b) == bool((a == b).all())
+    nan = np.full(3, np.nan)
+    assert not equal(nan, nan.copy())
+    assert equal(np.r_[0.0], np.r_[-0.0])
+
+
+def test_the_flow_keeps_its_last_point_by_value():
+    """A new array equal to the last point's p is the kept point: no new
+    integration; a different one (or a NaN) is integrated."""
+    kin = paper.kinematics("P")
+    flow = ThetaFlow(kin, paper.YD, Pseudoinverse(), 1.0, 100)
+    point = flow.at(P0)
+    assert flow.at(P0.copy()) is point and flow.njev == 1
+    assert flow.error(np.array(P0)) is point.e and flow.nfev == 0
+    moved = P0.copy()
+    moved[-1] += 1e-12
+    assert flow.at(moved) is not point and flow.njev == 2
+    assert len(flow.history(P0).columns) == 3 + 3 + P0.size
 
 
 def test_reference_jacobian_is_the_jacobian():
