@@ -30,7 +30,7 @@ def _parser():
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
                         help="show tracebacks of errors")
-    rep = sub.add_parser("reproduce", help="write figures 2-7 and results.csv",
+    rep = sub.add_parser("reproduce", help="write figures 2-7, results.csv and provenance.json",
                          parents=[common])
     rep.add_argument("--out", type=Path, default=Path("figures"),
                      help="output directory (default: figures)")
@@ -43,9 +43,12 @@ def _parser():
     bench.add_argument("--number", type=int, default=2000,
                        help="Jacobians per round (default: 2000)")
     bench.add_argument("--no-atlas", action="store_true",
-                       help="skip the 50 x 50 atlas (about two minutes)")
-    run = sub.add_parser("run", help="one paper run; prints its outcome",
-                         parents=[common])
+                       help="skip the 50 x 50 atlas (about 25 s on two cores)")
+    run = sub.add_parser("run", help="one paper run; prints its outcome "
+                         "(exit status 1 if it does not converge)",
+                         description="One run of the paper's set-up. Exit "
+                         "status 0 if it converges, 1 if not, 2 on a usage "
+                         "error.", parents=[common])
     run.add_argument("start", help="start point: P, Q or R")
     run.add_argument("algorithm", help="pinv, extended or adjoint")
     return parser
