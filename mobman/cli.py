@@ -30,8 +30,8 @@ def _parser():
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
                         help="show tracebacks of errors")
-    rep = sub.add_parser("reproduce", help="write figures 2-7, results.csv and provenance.json",
-                         parents=[common])
+    rep = sub.add_parser("reproduce", help="write figures 2-7, results.csv "
+                         "and provenance.json", parents=[common])
     rep.add_argument("--out", type=Path, default=Path("figures"),
                      help="output directory (default: figures)")
     rep.add_argument("--formats", default="png,pdf",
