@@ -20,6 +20,7 @@ parts:
       - file: notebooks/10_truncation_motion_second_robot
       - file: notebooks/11_peers_casadi_ompl
       - file: notebooks/12_your_robot
+      - file: notebooks/13_obstacles_null_space
   - caption: Reproduction
     chapters:
       - file: book/reproduction

@@ -56,11 +56,15 @@ class PlanResult(OptimizeResult):
     p : ndarray
         Final endogenous configuration.
     success : bool
-        Whether ||e|| < tol was reached.
+        Whether ||e|| < tol was reached, along a collision-free motion
+        (clearance >= 0) when there is a scene.
+    reached : bool
+        Whether ||e|| < tol was reached (status CONVERGED or COLLIDES).
     status : mobman.Status
         An :class:`~enum.IntEnum` (so an int too): 0 CONVERGED,
         1 THETA_MAX, 2 SINGULAR, 3 STALLED, 4 NON_FINITE, 5 UNSTABLE (fixed
-        step), 6 MAX_STEPS, 7 MAX_EVALUATIONS, 8 STEP_FLOOR; its
+        step), 6 MAX_STEPS, 7 MAX_EVALUATIONS, 8 STEP_FLOOR, 9 COLLIDES
+        (reached, but through an obstacle of the scene); its
         ``message`` says what it means.
     message : str
         What happened, with theta, ||e|| and the dexterity where it matters.
@@ -168,6 +172,12 @@ def _check_scene_cost(kin, p0, scene, cost):
     if cost is not None:
         cost.check_start(kin, p0)
     return scene, cost
+
+
+def _closest(kin, p, scene):
+    """The name of the obstacle of the final motion's closest approach."""
+    q = kin.session().evaluate(p, derivatives=False).q
+    return scene.clearance(q, segments=True).name
 
 
 def _clearance(kin, p, scene):
@@ -330,8 +340,14 @@ def plan(kin, p0=None, yd=None, algorithm="pinv", gamma=None, tol=None,
         status, note = Status.UNSTABLE, f": {stepper.instability}"
     hist = flow.history(p0)
     theta, err, p = flow.final(p0)
+    clearance = _clearance(kin, p, scene)
+    if status == Status.CONVERGED and clearance < 0:
+        status = Status.COLLIDES
+        note += (f"; the footprint overlaps {_closest(kin, p, scene)} "
+                 f"(clearance {clearance:.3g})")
     return PlanResult(
-        clearance=_clearance(kin, p, scene), cost=cost, scene=scene,
+        clearance=clearance, cost=cost, scene=scene,
+        reached=status in (Status.CONVERGED, Status.COLLIDES),
         p=p, success=status == Status.CONVERGED, status=status,
         message=status.message + note, theta=theta,
         error=err, njev=flow.njev, nfev=flow.nfev,

@@ -36,7 +36,7 @@ import numpy as np
 from .scene import MARGIN, Scene, barrier
 
 __all__ = ["Cost", "Obstacles", "Energy", "JointLimits", "Dexterity", "Sum",
-           "COSTS", "cost", "resolve", "trapezoid_weights",
+           "COSTS", "cost", "resolve", "trapezoid_weights", "check_gradient",
            "JOINT_MARGIN"]
 
 #: Margin of the joint-limit barrier, as a fraction of each joint's range.
@@ -427,3 +427,38 @@ def resolve(value, scene=None):
     raise ValueError("cost must be a mobman.costs.Cost, one of "
                      f"{sorted(COSTS)} or a dict {{name: weight}}, got "
                      f"{value!r}")
+
+
+def check_gradient(cost, kin, p, step=1e-6):
+    """Largest gap between a cost's gradient and its central differences.
+
+    Compares ``cost.gradient`` at `p` with the central differences
+    (c(p + s e_i) - c(p - s e_i)) / 2s of ``cost.value``, one coordinate
+    at a time (2 n state-only integrations). Returns the largest absolute
+    gap divided by max(1, the largest component of the gradient): about
+    step^2 times the third derivative for a smooth cost, so around 1e-8
+    with the default step; a wrong gradient gives a gap of order 1.
+
+    Parameters
+    ----------
+    cost : Cost
+    kin : mobman.EndogenousKinematics
+    p : (kin.size,) array
+    step : float
+        The difference step s, > 0.
+    """
+    if not isinstance(cost, Cost):
+        raise ValueError("cost must be a mobman.costs.Cost, got "
+                         f"{type(cost).__name__}")
+    p = kin.check(p, "p")
+    step = _weight(step, "step")
+    if step == 0.0:
+        raise ValueError("step must be > 0, got 0")
+    g = np.asarray(cost.gradient(kin.evaluate(p), kin), dtype=float)
+    fd = np.empty_like(g)
+    for i in range(p.size):
+        dp = np.zeros_like(p)
+        dp[i] = step
+        fd[i] = (cost.value(kin.evaluate(p + dp, False), kin)
+                 - cost.value(kin.evaluate(p - dp, False), kin)) / (2 * step)
+    return float(np.abs(g - fd).max() / max(1.0, np.abs(g).max()))

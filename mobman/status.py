@@ -4,6 +4,11 @@ A :class:`Status` is an integer (``Status.STALLED == 3``), so tables keep
 storing plain integers and old comparisons keep working; readers compare
 with the members (``table.status == Status.STALLED``). Each member
 carries the start of its run's message (:attr:`Status.message`).
+
+``COLLIDES`` is the status of a run in a scene that reaches the goal
+(||e|| < tol) along a motion whose footprint overlaps an obstacle
+(clearance < 0): the task is solved, the motion is not collision-free,
+so it is not a success. Without a scene no run has it.
 """
 
 from enum import IntEnum
@@ -23,6 +28,7 @@ class Status(IntEnum):
     MAX_STEPS = 6
     MAX_EVALUATIONS = 7
     STEP_FLOOR = 8
+    COLLIDES = 9
 
     @property
     def message(self):
@@ -41,6 +47,8 @@ _MESSAGES = {
     Status.MAX_STEPS: "max_steps reached before ||e|| < tol",
     Status.MAX_EVALUATIONS: "max_evaluations reached before ||e|| < tol",
     Status.STEP_FLOOR: "step size below its floor",
+    Status.COLLIDES: ("reached ||e|| < tol, but the motion passes through "
+                      "an obstacle"),
 }
 
 #: Status -> the start of its message (a plain dict, for old readers).

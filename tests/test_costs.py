@@ -210,6 +210,19 @@ def test_a_non_finite_gradient_ends_the_run_naming_the_cost():
     assert "gradient of the cost _Broken(weight=1)" in res.message
 
 
+def test_a_goal_no_collision_free_motion_reaches_is_a_status():
+    # a ring of obstacles around the goal's projection: every point from
+    # which the arm reaches y_d lies inside one, so no motion is collision-free
+    ring = Scene(circles=[(1.6 * math.cos(a), 1.6 * math.sin(a), 1.45)
+                          for a in np.arange(8) * math.pi / 4], footprint=0.5)
+    res = plan(paper.problem("P").replace(scene=ring), algorithm="pinv",
+               method="exponential")
+    assert res.status == Status.COLLIDES and res.reached and not res.success
+    assert res.error < paper.TOL and res.clearance < 0
+    assert "overlaps circles[" in res.message
+    assert res.message.startswith(Status.COLLIDES.message)
+
+
 def test_clearance_is_nan_without_a_scene_and_a_column_with_one():
     plain = plan(paper.problem("P"), algorithm="pinv")
     assert math.isnan(plain.clearance)
@@ -223,11 +236,14 @@ def test_clearance_is_nan_without_a_scene_and_a_column_with_one():
 def test_obstacle_cost_clears_the_scene_from_p_q_r():
     from mobman.obstacles_report import scene_table
     t = scene_table()
-    assert t.converged.all()
+    assert t.reached.all()
     plain = t[t.run != "pinv + obstacles"]
     assert (plain.clearance < 0).all()
+    # reached through an obstacle: a result with its own status, not a success
+    assert (plain.status == Status.COLLIDES).all() and not plain.converged.any()
     avoid = t[t.run == "pinv + obstacles"]
     assert (avoid.clearance > 0).all() and len(avoid) == 3
+    assert (avoid.status == Status.CONVERGED).all() and avoid.converged.all()
     assert (avoid.error < paper.TOL).all()
 
 
@@ -299,3 +315,41 @@ def test_joint_limits_of_a_urdf_arm_come_from_its_file():
     assert np.array_equal(lo, arm.lower) and np.array_equal(hi, arm.upper)
     assert np.isfinite(lo).all() and (lo < hi).all()
     assert "limits" in JointLimits(1.0).describe(robot)
+
+
+# --- the chapter's helpers --------------------------------------------------------
+class _WrongEnergy(Energy):
+    """Energy with a gradient off by a factor 2 (check_gradient must see it)."""
+
+    def gradient(self, evaluation, kin):
+        return 2.0 * super().gradient(evaluation, kin)
+
+
+def test_check_gradient_passes_exact_gradients_and_catches_a_wrong_one(p_through):
+    kin = paper.kinematics("P")
+    assert costs.check_gradient(Obstacles(SCENE, 10.0), kin, p_through) < 1e-7
+    assert costs.check_gradient(Energy(1.0), kin, p_through) < 1e-7
+    assert costs.check_gradient(_WrongEnergy(1.0), kin, p_through) > 0.4
+
+
+@pytest.mark.parametrize("call, message", [
+    (lambda kin, p: costs.check_gradient("energy", kin, p), "^cost must be a mobman.costs.Cost"),
+    (lambda kin, p: costs.check_gradient(Energy(1.0), kin, p, step=0), "^step must be > 0"),
+    (lambda kin, p: costs.check_gradient(Energy(1.0), kin, p, step=-1), "^step must be a finite number"),
+    (lambda kin, p: costs.check_gradient(Energy(1.0), kin, p[:3]), "p"),
+])
+def test_check_gradient_bad_input(call, message):
+    kin = paper.kinematics("P")
+    with pytest.raises(ValueError, match=message):
+        call(kin, paper.initial_configuration())
+
+
+def test_decay_table_gives_the_rate_gamma_for_every_cost():
+    from mobman.obstacles_report import decay_table
+    t = decay_table({"obstacles": Obstacles(SCENE, 10.0), "energy": Energy(1.0)},
+                    theta_max=2.0)
+    assert list(t.cost) == ["obstacles", "energy"]
+    assert np.allclose(t.slope, -paper.GAMMA, atol=1e-4)
+    assert (t.moved > 1e-3).all()
+    with pytest.raises(ValueError, match="^costs must be a non-empty dict"):
+        decay_table({})

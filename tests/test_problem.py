@@ -42,7 +42,7 @@ def unicycle_problem(radius, angle, heading=0.0):
 
 def test_status_is_an_int_with_a_message():
     assert Status.STALLED == 3 and int(Status.SINGULAR) == 2
-    assert [int(s) for s in Status] == list(range(9))
+    assert [int(s) for s in Status] == list(range(10))
     assert Status(0).message == "converged: ||e|| < tol"
     assert Status.STALLED.message.startswith("stalled")
     assert mobman.algorithms.MESSAGES[3] == Status.STALLED.message

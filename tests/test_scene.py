@@ -509,3 +509,15 @@ def test_doctests_and_docstrings(name):
         obj = getattr(module, attr)
         if inspect.isfunction(obj) or inspect.isclass(obj):
             assert obj.__doc__, f"{name}.{attr} has no docstring"
+
+
+def test_scene_panels_draws_one_panel_per_entry_and_one_legend():
+    from mobman.figures import scene_panels
+    s = paper_scene()
+    path = np.column_stack([np.linspace(5, 0, 50), np.zeros(50)])
+    fig = scene_panels(s, {"P": {"a": path, "b": path + [0, 1]},
+                           "Q": {"a": path[:, ::-1], "b": path[:, ::-1] + [1, 0]}})
+    assert len(fig.axes) == 2 and [a.get_title() for a in fig.axes] == ["P", "Q"]
+    assert all(a.get_legend() is None for a in fig.axes) and len(fig.legends) == 1
+    with pytest.raises(ValueError, match="^panels must be a non-empty dict"):
+        scene_panels(s, {})

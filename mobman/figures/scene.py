@@ -6,7 +6,7 @@ from matplotlib.path import Path
 
 from ._base import XLABEL, YLABEL, _new
 
-__all__ = ["scene_figure"]
+__all__ = ["scene_figure", "scene_panels"]
 
 #: Colours of the obstacles (face, edge).
 OBSTACLE_FACE, OBSTACLE_EDGE = "0.72", "0.25"
@@ -85,7 +85,7 @@ def _name(ax, name, top):
 
 
 def scene_figure(scene, paths=None, ax=None, segments=True, goal=(0.0, 0.0),
-                 title=None):
+                 title=None, legend=True):
     """Obstacles, the swept footprint along platform paths, the closest
     approach of each path marked with its clearance.
 
@@ -105,6 +105,8 @@ def scene_figure(scene, paths=None, ax=None, segments=True, goal=(0.0, 0.0),
         Where to draw the goal's projection (a cross).
     title : str, optional
         Title of the axes.
+    legend : bool
+        Draw the legend (to the right of the axes).
 
     Returns
     -------
@@ -156,8 +158,9 @@ def scene_figure(scene, paths=None, ax=None, segments=True, goal=(0.0, 0.0),
     ax.plot([], [], "s", color="0.3", mfc="white", label="end ($t = T$)")
     ax.plot([], [], "X", color="0.3", mec="k", mew=0.5,
             label="closest approach\n(dashed: footprint there)")
-    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize="x-small",
-              frameon=False)
+    if legend:
+        ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0),
+                  fontsize="x-small", frameon=False)
     return fig
 
 
@@ -201,3 +204,35 @@ def _label(ax, scene, group):
                 if away[1] < -0.3 else "center", fontsize="x-small",
                 color=colour, zorder=Z_MARK + 1,
                 bbox=dict(fc="white", ec="none", alpha=0.75, pad=1))
+
+
+def scene_panels(scene, panels, width=4.4, height=4.6, **options):
+    """One :func:`scene_figure` panel per entry of `panels`, side by side.
+
+    Parameters
+    ----------
+    scene : mobman.scene.Scene
+    panels : dict
+        Title -> paths (as :func:`scene_figure` takes them). The paths'
+        labels should be the same in every panel: one legend, below,
+        serves them all (taken from the first panel).
+    width, height : float
+        Size of one panel (inches).
+    **options
+        Further options of :func:`scene_figure` (``segments``, ``goal``).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    if not isinstance(panels, dict) or not panels:
+        raise ValueError("panels must be a non-empty dict title -> paths, "
+                         f"got {panels!r}")
+    fig, axes = _new(ncols=len(panels), width=width, height=height)
+    for ax, (title, paths) in zip(axes, panels.items()):
+        scene_figure(scene, paths, ax=ax, title=str(title), legend=False,
+                     **options)
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center",
+               ncols=min(len(labels), 4), fontsize="x-small", frameon=False)
+    return fig
