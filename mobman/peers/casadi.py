@@ -32,6 +32,24 @@ exist there, so IPOPT runs with a limited-memory (L-BFGS) Hessian
 one or two state-only integrations per IPOPT iteration. Direct multiple
 shooting needs the platform's fields in CasADi symbols, so it remains the
 car's (:func:`symbolic_model` says whether a problem has them).
+
+Obstacles (a :class:`mobman.Scene`, argument ``scene`` of both symbolic
+solvers) become constraints: the footprint's signed distance to every
+obstacle, :func:`signed_distance_function` (the function of
+:meth:`mobman.Scene.obstacle_distances` written in CasADi symbols), is
+>= 0 at every RK4 node t_1, ..., t_N of the kernel's grid (the start
+t_0 is the problem's, checked by :meth:`mobman.Scene.check_start`).
+mobman measures a motion's clearance along the straight segments between
+the nodes (:meth:`mobman.Scene.clearance` with ``segments=True``), and a
+segment between two clear nodes can cut an obstacle's corner; so by
+default (``segments=True``) each node must clear by the chord allowance
+(L_-^2 + L_+^2) / (8 f), L_-, L_+ the lengths of its two segments and f
+the footprint's radius. That is enough for the segments: the footprint
+overlaps an obstacle C exactly when its centre is within f of some point
+c of C, and a segment of length L whose ends are at least f + L^2 / (8 f)
+from c stays at least f from c. ``segments=False`` constrains the nodes
+only (d >= 0). Without a scene (None, or a scene without obstacles) the
+NLPs are today's, expression for expression.
 """
 
 import time
@@ -42,12 +60,14 @@ from .. import paper
 from ..controls import FourierBasis
 from ..errors import check_choice, check_positive, check_vector
 from ..kinematics import DEFAULT_STEPS
+from ..scene import Scene
 from ._available import require
 
 __all__ = ["OBJECTIVES", "IPOPT_OPTIONS", "TOL_MARGIN", "SHOOTING_INTERVALS",
            "CALLBACK_IPOPT_OPTIONS", "CALLBACK_NOTE", "symbolic_model",
            "end_point_callback", "callback_solver",
            "end_point_function", "coefficient_solver", "multiple_shooting_solver",
+           "signed_distance_function", "check_scene",
            "path_length",
            "shooting_path"]
 
@@ -133,6 +153,88 @@ class _Solver:
         return out
 
 
+def check_scene(scene, name="scene"):
+    """`scene` if a :class:`mobman.Scene` or None, else a one-line ValueError."""
+    if scene is not None and not isinstance(scene, Scene):
+        raise ValueError(f"{name} must be a mobman.Scene or None, got "
+                         f"{type(scene).__name__}")
+    return scene
+
+
+def _constrained(scene):
+    """Whether `scene` (checked) adds clearance constraints: it has obstacles."""
+    return check_scene(scene) is not None and len(scene) > 0
+
+
+def signed_distance_function(scene):
+    """The footprint's signed distance to each obstacle, in CasADi symbols.
+
+    The function of :meth:`mobman.Scene.obstacle_distances`: for a circle
+    (c, r), |xy - c| - r; for a convex polygon, outside it the distance
+    to the nearest edge (the minimum over the edges of the distance to
+    the segment), inside it the largest of the edges' plane values (minus
+    the distance to the nearest edge's line); then minus the footprint's
+    radius. ``ca.fmin``/``ca.fmax`` take the minima and maxima, and
+    ``ca.if_else`` picks outside or inside (plane value > 0), so the
+    result is :meth:`mobman.Scene.signed_distance` obstacle by obstacle
+    up to round-off.
+
+    Parameters
+    ----------
+    scene : mobman.Scene
+
+    Returns
+    -------
+    casadi.Function
+        ``signed_distance(xy)`` of the footprint's centre xy (2,) ->
+        (len(scene),), one entry per obstacle in the order of
+        ``scene.names``; the scene's signed distance is their minimum.
+    """
+    ca = require("casadi")
+    if not isinstance(check_scene(scene), Scene):
+        raise ValueError("scene must be a mobman.Scene, got None")
+    xy = ca.SX.sym("xy", 2)
+    x, y = xy[0], xy[1]
+    out = [ca.sqrt((x - cx) * (x - cx) + (y - cy) * (y - cy)) - r
+           for cx, cy, r in scene.circles]
+    for outline in scene.polygons:
+        v = np.array(outline, float)
+        e = np.roll(v, -1, axis=0) - v
+        l2 = np.einsum("ij,ij->i", e, e)
+        n = np.column_stack([e[:, 1], -e[:, 0]]) / np.sqrt(l2)[:, None]
+        plane = dist = None
+        for m in range(len(v)):
+            rx, ry = x - v[m, 0], y - v[m, 1]
+            h = rx * n[m, 0] + ry * n[m, 1]
+            t = ca.fmin(ca.fmax((rx * e[m, 0] + ry * e[m, 1]) / l2[m], 0.0),
+                        1.0)
+            gx, gy = rx - t * e[m, 0], ry - t * e[m, 1]
+            d = ca.sqrt(gx * gx + gy * gy)
+            plane = h if plane is None else ca.fmax(plane, h)
+            dist = d if dist is None else ca.fmin(dist, d)
+        out.append(ca.if_else(plane > 0, dist, plane))
+    values = ca.vertcat(*out) if out else ca.SX(0, 1)
+    return ca.Function("signed_distance", [xy], [values - scene.footprint])
+
+
+def _clearance_constraints(ca, scene, xy0, xy, segments):
+    """Clearance constraints at the nodes `xy` (2, N) of a motion from
+    `xy0` (2, 1): one column (obstacles fastest) and its bounds.
+
+    Each entry is an obstacle's signed distance at a node, minus, with
+    `segments`, the chord allowance (L_-^2 + L_+^2) / (8 f) of the node's
+    segments (see the module's docstring); each must be >= 0.
+    """
+    D = signed_distance_function(scene).map(xy.size2())(xy)
+    if segments:
+        gaps = ca.diff(ca.horzcat(xy0, xy), 1, 1)           # (2, N)
+        sq = ca.sum1(gaps * gaps)                           # L_k^2, (1, N)
+        nxt = ca.horzcat(sq[:, 1:], ca.DM.zeros(1, 1))
+        allowance = (sq + nxt) / (8.0 * scene.footprint)
+        D = D - ca.repmat(allowance, D.size1(), 1)
+    return ca.vec(D), np.zeros(D.numel()), np.full(D.numel(), np.inf)
+
+
 def end_point_function(harmonics=2, steps=DEFAULT_STEPS, l2=paper.L2,
                        l3=paper.L3):
     """K(p) of eq. (3) as a CasADi Function ``K(p, q0)`` -> y (3,).
@@ -142,6 +244,13 @@ def end_point_function(harmonics=2, steps=DEFAULT_STEPS, l2=paper.L2,
     [0, 1] (``mapaccum`` over one step), then the RTR arm of (31).
     """
     ca = require("casadi")
+    p, q0, qs, y = _end_point_graph(ca, harmonics, steps, l2, l3)
+    return ca.Function("K", [p, q0], [y])
+
+
+def _end_point_graph(ca, harmonics, steps, l2, l3):
+    """Symbols p, q0, the postures qs (4, steps) at the RK4 nodes t_1..t_N
+    and the output y = K(p) of :func:`end_point_function`."""
     basis = FourierBasis(1.0, harmonics)
     nb, steps = basis.size, int(check_positive(steps, "steps", integer=True))
     phi = basis.samples(steps)                       # (2 steps + 1, nb)
@@ -151,12 +260,12 @@ def end_point_function(harmonics=2, steps=DEFAULT_STEPS, l2=paper.L2,
     run = _rk4_step(ca, 1.0).mapaccum("rk4_grid", steps)
     qs = run(q0, u[:, 0:2 * steps:2], u[:, 1:2 * steps:2],
              u[:, 2:2 * steps + 1:2], 1.0 / steps)
-    return ca.Function("K", [p, q0], [_arm(ca, qs[:, -1], p[2 * nb:], l2, l3)])
+    return p, q0, qs, _arm(ca, qs[:, -1], p[2 * nb:], l2, l3)
 
 
 def coefficient_solver(objective="min_energy", tol=paper.TOL, harmonics=2,
                        steps=DEFAULT_STEPS, l2=paper.L2, l3=paper.L3,
-                       yd=paper.YD):
+                       yd=paper.YD, scene=None, segments=True):
     """IPOPT on (4) in the coefficients p of (2), one objective.
 
     Parameters
@@ -171,6 +280,16 @@ def coefficient_solver(objective="min_energy", tol=paper.TOL, harmonics=2,
         :class:`mobman.EndogenousKinematics`.
     l2, l3, yd :
         The arm of eq. (31) and the goal.
+    scene : mobman.Scene, optional
+        Obstacles: the footprint's signed distance to each of them
+        (:func:`signed_distance_function`) is constrained >= 0 at the
+        RK4 nodes t_1, ..., t_N of the kernel's grid (the postures the
+        kernel integrates, as functions of p). None (or a scene without
+        obstacles): today's NLP, without those constraints.
+    segments : bool
+        With a scene: each node clears by its chord allowance, so that
+        the straight segments between the nodes clear too (see the
+        module's docstring); False: the nodes only.
 
     Returns
     -------
@@ -178,21 +297,32 @@ def coefficient_solver(objective="min_energy", tol=paper.TOL, harmonics=2,
         ``solve(q0, p0)`` -> dict with ``p`` (the final coefficients),
         ``output`` K(p) as CasADi computes it, ``ipopt_success``,
         ``ipopt_status``, ``iterations`` and ``seconds``; the callable's
-        ``setup_seconds`` is the set-up time.
+        ``setup_seconds`` is the set-up time, ``scene`` the scene.
     """
     ca = require("casadi")
     check_choice(objective, "objective", OBJECTIVES)
     tol = check_positive(tol, "tol")
     yd = check_vector(yd, "yd", 3)
+    constrained = _constrained(scene)
     t0 = time.perf_counter()
     K = end_point_function(harmonics, steps, l2, l3)
     n = K.size1_in(0)
-    p, q0, p0 = ca.MX.sym("p", n), ca.MX.sym("q0", 4), ca.MX.sym("p0", n)
-    y = K(p, q0)
+    lbg, ubg, name = -np.inf, (TOL_MARGIN * tol) ** 2, f"coefficients_{objective}"
+    if not constrained:
+        p, q0, p0 = ca.MX.sym("p", n), ca.MX.sym("q0", 4), ca.MX.sym("p0", n)
+        y = K(p, q0)
+        g = ca.sumsqr(y - ca.DM(yd))
+    else:
+        p, q0, qs, y = _end_point_graph(ca, harmonics, steps, l2, l3)
+        p0 = ca.MX.sym("p0", n)
+        clear, lo, hi = _clearance_constraints(ca, scene, q0[:2], qs[:2, :],
+                                               bool(segments))
+        g = ca.vertcat(ca.sumsqr(y - ca.DM(yd)), clear)
+        lbg, ubg = np.r_[lbg, lo], np.r_[ubg, hi]
+        name += "_scene"
     f = ca.sumsqr(p) if objective == "min_energy" else ca.sumsqr(p - p0)
-    nlp = {"x": p, "p": ca.vertcat(q0, p0), "f": f,
-           "g": ca.sumsqr(y - ca.DM(yd))}
-    solver = ca.nlpsol(f"coefficients_{objective}", "ipopt", nlp,
+    nlp = {"x": p, "p": ca.vertcat(q0, p0), "f": f, "g": g}
+    solver = ca.nlpsol(name, "ipopt", nlp,
                        {"expand": True, "print_time": False,
                         "ipopt": IPOPT_OPTIONS})
     output = K
@@ -201,8 +331,8 @@ def coefficient_solver(objective="min_energy", tol=paper.TOL, harmonics=2,
     def unpack(x):
         return {"p": x}
 
-    inner = _Solver(objective, solver, -np.inf, np.inf, -np.inf,
-                    (TOL_MARGIN * tol) ** 2, unpack, setup)
+    inner = _Solver(objective, solver, -np.inf, np.inf, lbg, ubg, unpack,
+                    setup)
 
     def solve(q0_value, p0_value):
         q0_value = check_vector(q0_value, "q0", 4)
@@ -213,12 +343,13 @@ def coefficient_solver(objective="min_energy", tol=paper.TOL, harmonics=2,
 
     solve.setup_seconds = setup
     solve.objective = objective
+    solve.scene = scene
     return solve
 
 
 def multiple_shooting_solver(intervals=SHOOTING_INTERVALS, tol=paper.TOL,
                              steps=DEFAULT_STEPS, l2=paper.L2, l3=paper.L3,
-                             yd=paper.YD):
+                             yd=paper.YD, scene=None, segments=True):
     """Direct multiple shooting, piecewise-constant controls, least energy.
 
     Decision variables: controls U (2, N), postures Q (4, N + 1) at the
@@ -226,6 +357,16 @@ def multiple_shooting_solver(intervals=SHOOTING_INTERVALS, tol=paper.TOL,
     over each interval (``steps / N`` steps, the kernel's grid), and
     ||k(Q[:, N], x) - y_d|| <= :data:`TOL_MARGIN` tol. Objective: the
     integral of |u|^2 over [0, 1] plus |x|^2, the squared norm (2).
+
+    With a `scene` (:class:`mobman.Scene` with obstacles), the footprint's
+    signed distance to each obstacle (:func:`signed_distance_function`)
+    is constrained >= 0 at every RK4 node inside every interval: the
+    ``steps / N`` nodes integrated from each interval's initial posture,
+    the last of them the interval's end (equal to the next posture
+    variable by continuity), i.e. at t_1, ..., t_N of the kernel's grid,
+    each by its chord allowance with `segments` (as
+    :func:`coefficient_solver`). None (or a scene without obstacles):
+    today's NLP.
 
     Returns
     -------
@@ -243,6 +384,7 @@ def multiple_shooting_solver(intervals=SHOOTING_INTERVALS, tol=paper.TOL,
                          f"({n}) so that the RK4 grid is the kernel's")
     tol = check_positive(tol, "tol")
     yd = check_vector(yd, "yd", 3)
+    constrained = _constrained(scene)
     t0 = time.perf_counter()
     sub, h = steps // n, 1.0 / steps
     step = _rk4_step(ca, 1.0)
@@ -253,23 +395,40 @@ def multiple_shooting_solver(intervals=SHOOTING_INTERVALS, tol=paper.TOL,
     interval = ca.Function("interval", [q, uk], [qe]).map(n)
     U, Q, x = ca.MX.sym("U", 2, n), ca.MX.sym("Q", 4, n + 1), ca.MX.sym("x", 3)
     q0 = ca.MX.sym("q0", 4)
-    defects = interval(Q[:, :n], U) - Q[:, 1:]
+    if not constrained:
+        defects = interval(Q[:, :n], U) - Q[:, 1:]
+    else:       # every RK4 node of every interval, the last one its end
+        qn, nodes = q, []
+        for _ in range(sub):
+            qn = step(qn, uk, uk, uk, h)
+            nodes.append(qn)
+        inner_nodes = ca.Function("interval_nodes", [q, uk],
+                                  [ca.horzcat(*nodes)]).map(n)
+        qs = inner_nodes(Q[:, :n], U)                  # (4, n sub)
+        defects = qs[:, sub - 1::sub] - Q[:, 1:]
     y = _arm(ca, Q[:, n], x, l2, l3)
     g = ca.vertcat(Q[:, 0] - q0, ca.vec(defects), ca.sumsqr(y - ca.DM(yd)))
+    ng = 4 * (n + 1) + 1
+    ubg = np.zeros(ng)
+    ubg[-1] = (TOL_MARGIN * tol) ** 2
+    lbg = np.zeros(ng)
+    lbg[-1] = -np.inf
+    name = "multiple_shooting"
+    if constrained:
+        clear, lo, hi = _clearance_constraints(ca, scene, Q[:2, 0], qs[:2, :],
+                                               bool(segments))
+        g = ca.vertcat(g, clear)
+        lbg, ubg = np.r_[lbg, lo], np.r_[ubg, hi]
+        name += "_scene"
     z = ca.vertcat(ca.vec(U), ca.vec(Q), x)
     f = ca.sumsqr(U) / n + ca.sumsqr(x)
-    solver = ca.nlpsol("multiple_shooting", "ipopt",
+    solver = ca.nlpsol(name, "ipopt",
                        {"x": z, "p": q0, "f": f, "g": g},
                        {"expand": True, "print_time": False,
                         "ipopt": IPOPT_OPTIONS})
     output = ca.Function("y", [z], [y])
     simulate = ca.Function("simulate", [q0, U], [interval(q0, U)])
     setup = time.perf_counter() - t0
-    ng = 4 * (n + 1) + 1
-    ubg = np.zeros(ng)
-    ubg[-1] = (TOL_MARGIN * tol) ** 2
-    lbg = np.zeros(ng)
-    lbg[-1] = -np.inf
 
     def unpack(zv):
         Uv = zv[:2 * n].reshape(n, 2).T
@@ -297,6 +456,7 @@ def multiple_shooting_solver(intervals=SHOOTING_INTERVALS, tol=paper.TOL,
 
     solve.setup_seconds = setup
     solve.intervals = n
+    solve.scene = scene
     return solve
 
 

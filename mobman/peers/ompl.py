@@ -26,6 +26,17 @@ takes effect only before the first generator is made), so each problem is
 solved in a fresh child process (forked where the platform allows, else a
 new interpreter) that sets the seed first: the same seed gives the same
 path (when found within the budget), whatever was solved before.
+
+Obstacles (``scene``, a :class:`mobman.Scene`) enter through the state
+validity checker (:func:`state_validity`): a state is valid when it is
+in the box and the footprint is clear of every obstacle, ``scene.
+signed_distance(q[:2]).value >= 0``. OMPL checks the states it
+propagates to, one every :data:`STEP` time units, not the RK4 substeps in
+between nor the motion between states, so a path can graze an obstacle
+between two checked states: :func:`plan_ompl` reports the clearance of
+the returned path recomputed over every RK4 substep
+(:meth:`mobman.Scene.clearance` with ``segments=True``). The scene
+reaches the child process pickled through its data.
 """
 
 import math
@@ -40,10 +51,12 @@ import numpy as np
 from .. import paper
 from ..errors import check_choice, check_positive, check_vector
 from ..kinematics import DEFAULT_STEPS
+from ..scene import Scene
 from ._available import require
 
 __all__ = ["PLANNERS", "BUDGET", "SEED", "STEP", "MAX_STEPS",
-           "CONTROL_BOUND", "BOX", "plan_ompl", "goal_joints"]
+           "CONTROL_BOUND", "BOX", "plan_ompl", "goal_joints",
+           "state_validity"]
 
 #: Planners of ``ompl.control`` asked for, in order.
 PLANNERS = ("SST", "KPIECE1", "RRT")
@@ -100,6 +113,24 @@ def goal_joints(q, l2=paper.L2, l3=paper.L3, yd=paper.YD):
     return np.array([x1, yd[2] - l3 * math.sin(x3), x3])
 
 
+def state_validity(scene):
+    """The obstacle part of OMPL's validity test: q -> bool.
+
+    True when the footprint at the planar position q[:2] is clear of
+    every obstacle of `scene` (signed distance >= 0, touching allowed);
+    every state is valid without a scene (None) or in an empty one.
+    """
+    if scene is not None and not isinstance(scene, Scene):
+        raise ValueError("scene must be a mobman.Scene or None, got "
+                         f"{type(scene).__name__}")
+    if scene is None or not len(scene):
+        return lambda q: True
+
+    def clear(q):
+        return bool(scene.signed_distance((q[0], q[1])).value >= 0.0)
+    return clear
+
+
 def _seed(seed):
     """Seed OMPL in this (fresh) process; quiet its log."""
     ou = require("ompl.util")
@@ -152,7 +183,7 @@ def _in_fresh_process(args):
     return value
 
 
-def _problem(ob, oc, q0, tol, l2, l3, yd, rng):
+def _problem(ob, oc, q0, tol, l2, l3, yd, rng, scene=None):
     space = ob.RealVectorStateSpace(4)
     bounds = ob.RealVectorBounds(4)
     for i, b in enumerate(BOX):
@@ -187,7 +218,12 @@ def _problem(ob, oc, q0, tol, l2, l3, yd, rng):
         for i in range(4):
             result[i] = q[i]
     ss.setStatePropagator(propagate)
-    ss.setStateValidityChecker(lambda s: space.satisfiesBounds(s))
+    if scene is None:
+        ss.setStateValidityChecker(lambda s: space.satisfiesBounds(s))
+    else:
+        clear = state_validity(scene)
+        ss.setStateValidityChecker(
+            lambda s: space.satisfiesBounds(s) and clear((s[0], s[1])))
     si = ss.getSpaceInformation()
     si.setPropagationStepSize(STEP)
     si.setMinMaxControlDuration(1, MAX_STEPS)
@@ -219,7 +255,7 @@ def _problem(ob, oc, q0, tol, l2, l3, yd, rng):
 
 
 def plan_ompl(q0, planner="KPIECE1", budget=BUDGET, seed=SEED, tol=paper.TOL,
-              l2=paper.L2, l3=paper.L3, yd=paper.YD):
+              l2=paper.L2, l3=paper.L3, yd=paper.YD, scene=None):
     """One kinodynamic planning problem from posture `q0`; a dict.
 
     Returns ``planner``, ``success`` (an exact solution within `budget`),
@@ -230,6 +266,15 @@ def plan_ompl(q0, planner="KPIECE1", budget=BUDGET, seed=SEED, tol=paper.TOL,
     final time), ``x`` (the joints), ``path`` (arrays ``t``, ``q``, ``u``:
     time, posture and control at every RK4 substep) and ``seed`` (OMPL's
     seed). Solved in a fresh process (see the module's docstring).
+
+    With a `scene` (:class:`mobman.Scene`), states must also keep the
+    footprint clear of its obstacles (:func:`state_validity`), and a
+    path found comes with ``clearance`` and ``closest`` (the minimum
+    signed distance over all its RK4 substeps, along the segments
+    between them, and the obstacle's name); a start whose footprint
+    overlaps an obstacle is a ValueError (:meth:`mobman.Scene.
+    check_start`). Without a scene, the problem and the result are
+    today's.
     """
     require("ompl.control")
     check_choice(planner, "planner", PLANNERS)
@@ -237,18 +282,27 @@ def plan_ompl(q0, planner="KPIECE1", budget=BUDGET, seed=SEED, tol=paper.TOL,
     tol = check_positive(tol, "tol")
     q0 = check_vector(q0, "q0", 4)
     seed = check_positive(seed, "seed", strict=False, integer=True)
-    return _in_fresh_process((q0, planner, budget, seed, tol, float(l2),
-                              float(l3), np.asarray(yd, float)))
+    state_validity(scene)
+    args = (q0, planner, budget, seed, tol, float(l2), float(l3),
+            np.asarray(yd, float))
+    if scene is None:
+        return _in_fresh_process(args)
+    scene.check_start(q0)
+    out = _in_fresh_process(args + (scene,))
+    if "path" in out:
+        c = scene.clearance(out["path"]["q"], segments=True)
+        out.update(clearance=c.value, closest=c.name)
+    return out
 
 
-def _solve(q0, planner, budget, seed, tol, l2, l3, yd):
+def _solve(q0, planner, budget, seed, tol, l2, l3, yd, scene=None):
     """The body of :func:`plan_ompl`, in the process that seeds OMPL."""
     used_seed = _seed(seed)
     ob, oc = require("ompl.base"), require("ompl.control")
     out = {"planner": planner, "seed": used_seed, "budget": budget}
     t0 = time.perf_counter()
     ss, si = _problem(ob, oc, q0, tol, l2, l3, np.asarray(yd, float),
-                      np.random.default_rng(used_seed))
+                      np.random.default_rng(used_seed), scene)
     try:
         alg = getattr(oc, planner)(si)
     except TypeError as exc:
