@@ -11,7 +11,9 @@
   anything (:func:`mobman.peers.least_squares.least_squares_run`);
 * IPOPT on the least-energy problem with the clearance as constraints at
   the RK4 nodes, in the coefficients p of (2) and by direct multiple
-  shooting (:mod:`mobman.peers.casadi`, argument ``scene``);
+  shooting (:mod:`mobman.peers.casadi`, argument ``scene``; each node
+  clears by its chord allowance, so that the segments between the nodes
+  clear too);
 * OMPL's KPIECE1 and RRT with a state validity checker for the same
   obstacles and footprint (:func:`mobman.peers.ompl.plan_ompl`).
 
@@ -58,10 +60,10 @@ METHODS = {
     "pinv + obstacles": "(16): (15) with the obstacle cost in Ker J",
     "extended + obstacles": "(24) with the obstacle cost, its own projector",
     "least_squares": "scipy least_squares, analytic J, blind to the obstacles",
-    "IPOPT, coefficients": "min ||p||^2 in the coefficients of (2), clearance "
-                           ">= 0 at the RK4 nodes",
-    "IPOPT, multiple shooting": "piecewise-constant u, min energy, clearance "
-                                ">= 0 at the RK4 nodes",
+    "IPOPT, coefficients": "min ||p||^2 in the coefficients of (2), every RK4 "
+                           "node clear by its chord allowance",
+    "IPOPT, multiple shooting": "piecewise-constant u, min energy, every RK4 "
+                                "node clear by its chord allowance",
     "OMPL KPIECE1": "kinodynamic KPIECE1, states clear of the obstacles",
     "OMPL RRT": "kinodynamic RRT, states clear of the obstacles",
 }
