@@ -25,7 +25,7 @@ from .algorithms import plan
 from .costs import Energy, Obstacles
 from .scene import paper_scene
 
-__all__ = ["scene_runs", "scene_table", "energy_table", "decay_table", "scene_problem", "OBSTACLE_WEIGHT", "ENERGY_WEIGHT",
+__all__ = ["scene_runs", "scene_table", "energy_table", "decay_table", "projected_moves", "scene_problem", "OBSTACLE_WEIGHT", "ENERGY_WEIGHT",
            "SCENE_COLUMNS", "ENERGY_COLUMNS"]
 
 #: Weight of the obstacle cost in :func:`scene_table` (margin: the
@@ -199,3 +199,38 @@ def decay_table(costs, start="R", algorithm="pinv", theta_max=3.0,
         rows.append((str(name), log_slope(res.history),
                      float(np.abs(res.p - plain.p).max())))
     return pd.DataFrame(rows, columns=["cost", "slope", "moved"])
+
+
+def projected_moves(cost, starts=("P", "Q", "R"), theta=2.0, **options):
+    """The null-space moves of (16) and of its extended analogue, compared.
+
+    At the configuration that the plain flow (15) reaches at `theta`
+    from each start (in the cost's scene, if it has one), the gradient
+    g of `cost`, the orthogonal move (J# J - I) g of (16) and the oblique
+    move (J^E# J - I) g with the extended pseudoinverse (22)-(23): their
+    lengths and the rate dc/dtheta = <g, move> that each gives the cost
+    (negative: the cost decreases).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns ``start``, ``gradient``, ``orthogonal``, ``oblique`` (the
+        lengths), ``rate_orthogonal``, ``rate_oblique``.
+    """
+    rows = []
+    for start in starts:
+        problem = paper.problem(start)
+        if cost.scene is not None:
+            problem = problem.replace(scene=cost.scene)
+        kin = problem.kinematics()
+        p = plan(problem, algorithm="pinv", theta_max=theta, **options).p
+        g = cost.gradient(kin.evaluate(p), kin)
+        J, eye = kin.jacobian(p), np.eye(kin.size)
+        orth = (np.linalg.pinv(J) @ J - eye) @ g
+        obl = (kin.extended_pinv(p) @ J - eye) @ g
+        rows.append((start, float(np.linalg.norm(g)),
+                     float(np.linalg.norm(orth)), float(np.linalg.norm(obl)),
+                     float(g @ orth), float(g @ obl)))
+    return pd.DataFrame(rows, columns=["start", "gradient", "orthogonal",
+                                       "oblique", "rate_orthogonal",
+                                       "rate_oblique"])

@@ -353,3 +353,15 @@ def test_decay_table_gives_the_rate_gamma_for_every_cost():
     assert (t.moved > 1e-3).all()
     with pytest.raises(ValueError, match="^costs must be a non-empty dict"):
         decay_table({})
+
+
+def test_projected_moves_orthogonal_descends_oblique_is_longer():
+    from mobman.obstacles_report import projected_moves
+    t = projected_moves(Obstacles(SCENE, 10.0), method="exponential")
+    assert list(t.start) == ["P", "Q", "R"]
+    assert (t.rate_orthogonal < 0).all()                 # (16) descends c
+    # I - J#J is an orthogonal projector: <g, (J#J - I) g> = -|(J#J - I) g|^2
+    assert np.allclose(t.rate_orthogonal, -t.orthogonal ** 2, rtol=1e-8)
+    assert (t.orthogonal <= t.gradient * (1 + 1e-12)).all()  # a projection
+    assert (t.oblique > t.orthogonal).all()
+    assert (t.rate_oblique > 0).any()                    # uphill somewhere

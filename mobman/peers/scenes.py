@@ -258,7 +258,7 @@ def _run(m, start, problem, scene, solvers, costs, options, tol, budget,
         res = plan(problem, algorithm=m.split()[0], cost=costs[m], **options)
         sec = time.perf_counter() - t0
         return _coefficients(kin, yd, scene, start, m, res.p, tol,
-                             res.success, seconds=sec, message=res.message,
+                             res.reached, seconds=sec, message=res.message,
                              jacobians=int(res.njev),
                              evaluations=int(res.njev))
     if m == "least_squares":
