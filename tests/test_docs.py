@@ -20,7 +20,8 @@ MODULES = ["mobman", "mobman.model", "mobman.controls", "mobman.kernel",
            "mobman.robots.mount", "mobman.robots.compose", "mobman.robots.urdf",
            "mobman.tasks", "mobman.differential_drive", "mobman.your_robot",
            "mobman.scene", "mobman.figures.robot", "mobman.figures.scene",
-           "mobman.costs", "mobman.obstacles_report"]
+           "mobman.costs", "mobman.obstacles_report", "mobman.peers.scenes",
+           "mobman.peers.casadi", "mobman.peers.ompl", "mobman.peers.grids"]
 
 
 @pytest.mark.parametrize("name", MODULES)

@@ -10,7 +10,11 @@ module             peer
 ``ompl``           ``ompl.control`` kinodynamic planners (a related
                    problem: piecewise-constant controls, free final time)
 ``side_by_side``   :func:`compare` and :func:`summary`, one process
-``grids``          CasADi and OMPL over grids of starts, cached
+``grids``          CasADi and OMPL over grids of starts, cached (in a
+                   scene too)
+``scenes``         every method on one scene of obstacles (clearance
+                   constraints, a validity checker), re-checked by
+                   mobman's kernel
 =================  ======================================================
 
 casadi and ompl are optional (``pip install mobman[peers]``); without
