@@ -30,7 +30,7 @@ from .tables import (BATCH, PRESENTATIONAL, WRITE_DIR_VARIABLE, _jsonable,
 __all__ = ["sweep", "run_cached", "polar_grid", "fingerprint", "source_files",
            "run_batch", "BATCH", "ATLAS_OPTIONS", "COLUMNS", "DTYPES",
            "PRESENTATIONAL", "WRITE_DIR_VARIABLE", "MAX_RUNS", "check_size",
-           "problem_builder"]
+           "problem_builder", "NotRun", "NOT_RUN"]
 
 #: The atlas integrates the flows with the exponential stepper (see
 #: mobman.steppers): an order of magnitude fewer Jacobians than RK45 for
@@ -49,6 +49,25 @@ DTYPES = {**{c: float for c in ("radius", "angle", "heading", "x", "y",
                                   "theta", "error", "dexterity_final",
                                   "dexterity_min")},
            "algorithm": str, "converged": bool, "status": int, "njev": int}
+#: Status of a row whose start the builder refused (:class:`NotRun`): no
+#: run was made (not a :class:`mobman.Status`, which describes runs).
+NOT_RUN = -1
+
+
+class NotRun(ValueError):
+    """A problem builder's refusal of one start: a row of the sweep.
+
+    A builder raises it for a start that has no run, e.g. a footprint
+    overlapping an obstacle (:func:`mobman.obstacles_report.scene_problem`);
+    :func:`sweep` records the start as a row with status :data:`NOT_RUN`,
+    ``converged`` False, NaN theta, error and dexterity, ``njev`` 0, and
+    `clearance` (the start's signed distance) in a scene's ``clearance``
+    column. `q0` is the start posture (its x, y go to the row).
+    """
+
+    def __init__(self, message, q0=None, clearance=None):
+        super().__init__(message)
+        self.q0, self.clearance = q0, clearance
 
 
 def polar_grid(radii=50, angles=50, r_min=1.0, r_max=8.0):
@@ -94,7 +113,16 @@ def run_batch(tasks, settings):
     build = problem_builder(settings)
     rows = []
     for radius, angle, heading, algorithm in tasks:
-        problem = build(radius, angle, heading)
+        try:
+            problem = build(radius, angle, heading)
+        except NotRun as exc:       # a start without a run: its own row
+            nan = float("nan")
+            rows.append((radius, angle, heading, algorithm,
+                         float(exc.q0[0]), float(exc.q0[1]), False, NOT_RUN,
+                         nan, nan, nan, nan, 0)
+                        + (() if exc.clearance is None
+                           else (float(exc.clearance),)))
+            continue
         res = plan(problem, algorithm=algorithm, **settings["options"])
         h, q0 = res.history, problem.q0
         rows.append((radius, angle, heading, algorithm, float(q0[0]),
@@ -136,6 +164,19 @@ def _check_options(options, algorithms, problem):
             plan(problem, algorithm=algorithm, **{**options, "tol": 1e300})
         except TypeError as exc:  # an option that nothing declares
             raise ValueError(f"unknown option of mobman.plan: {exc}") from None
+
+
+def _first_problem(build, radii, angles, headings):
+    """The problem of the first start the builder does not refuse."""
+    refusal = None
+    for h in headings:
+        for a in angles:
+            for r in radii:
+                try:
+                    return build(float(r), float(a), float(h))
+                except NotRun as exc:
+                    refusal = refusal or exc
+    raise ValueError(f"problem refuses every start of the grid: {refusal}")
 
 
 def sweep(radii, angles, headings=(0.0,), algorithms=paper.ALGORITHMS,
@@ -186,7 +227,8 @@ def sweep(radii, angles, headings=(0.0,), algorithms=paper.ALGORITHMS,
     pandas.DataFrame
         One row per run, columns :data:`COLUMNS` (and ``clearance``,
         :attr:`mobman.PlanResult.clearance`, when the builder's problems
-        have a scene); ``attrs`` holds the
+        have a scene); a start the builder refuses (:class:`NotRun`) is a
+        row with status :data:`NOT_RUN`; ``attrs`` holds the
         ``parameters``, whether the table was ``loaded`` from the cache
         and the wall-clock ``seconds`` the computation took.
     """
@@ -217,8 +259,7 @@ def sweep(radii, angles, headings=(0.0,), algorithms=paper.ALGORITHMS,
         settings["problem"] = builder_spec(problem, problem_options)
     elif problem_options:
         raise ValueError("problem_options need a problem builder (problem=...)")
-    first = problem_builder(settings)(float(radii[0]), float(angles[0]),
-                                      float(headings[0]))
+    first = _first_problem(problem_builder(settings), radii, angles, headings)
     if not isinstance(first, Problem):
         raise ValueError("problem must return a mobman.Problem, got "
                          f"{type(first).__name__}")

@@ -22,11 +22,16 @@ import pandas as pd
 
 from . import paper
 from .algorithms import plan
+from .atlas import NOT_RUN, NotRun, polar_grid, sweep
 from .costs import Energy, Obstacles
-from .scene import paper_scene
+from .errors import check_positive
+from .problem import polar_start
+from .scene import Scene, paper_scene
 
-__all__ = ["scene_table", "energy_table", "scene_problem", "OBSTACLE_WEIGHT", "ENERGY_WEIGHT",
-           "SCENE_COLUMNS", "ENERGY_COLUMNS"]
+__all__ = ["scene_table", "energy_table", "scene_problem", "scene_atlas",
+           "success_rates", "outcomes", "OBSTACLE_WEIGHT", "ENERGY_WEIGHT",
+           "SCENE_COLUMNS", "ENERGY_COLUMNS", "ATLAS_RUNS", "ATLAS_COLUMNS",
+           "RATE_COLUMNS", "OUTCOMES"]
 
 #: Weight of the obstacle cost in :func:`scene_table` (margin: the
 #: barrier's default, mobman.scene.MARGIN): from each of P, Q, R weight 1
@@ -116,15 +121,262 @@ def energy_table(weight=ENERGY_WEIGHT, starts=("P", "Q", "R"), **options):
     return pd.DataFrame(rows, columns=ENERGY_COLUMNS)
 
 
-def scene_problem(radius, angle, heading=paper.Q03, weight=None):
-    """The paper's problem from a polar start in :func:`paper_scene`.
+def scene_problem(radius, angle, heading=paper.Q03, weight=None, scene=None):
+    """The paper's problem from a polar start in a scene.
 
     A problem builder for :func:`mobman.atlas.sweep` (its tables then
     have a ``clearance`` column). With `weight`, the problem carries the
-    obstacle cost of that weight (for 'pinv' and 'extended' only). A
-    start whose footprint overlaps an obstacle is a ValueError.
+    obstacle cost of that weight (for 'pinv' and 'extended' only).
+
+    Parameters
+    ----------
+    radius, angle, heading : float
+        The start (see :func:`mobman.paper.polar_problem`).
+    weight : float, optional
+        Weight of :class:`mobman.costs.Obstacles`; None: no cost.
+    scene : mobman.Scene or dict, optional
+        The scene, or its :meth:`~mobman.Scene.as_dict` (the JSON-able
+        form a sweep's ``problem_options`` carry); default
+        :func:`mobman.scene.paper_scene`.
+
+    Raises
+    ------
+    mobman.atlas.NotRun
+        (a ValueError) when the start's footprint overlaps an obstacle,
+        with the scene's message; a sweep records such a start as a row
+        with status :data:`mobman.atlas.NOT_RUN`.
     """
-    scene = paper_scene()
+    scene = _scene(scene)
+    q0 = polar_start(radius, angle, heading, (paper.Q04,))
+    try:
+        scene.check_start(q0)
+    except ValueError as exc:
+        raise NotRun(str(exc), q0=q0,
+                     clearance=float(scene.obstacle_distances(q0[:2])[0].min())
+                     ) from None
     cost = None if weight is None else Obstacles(scene, weight)
     return paper.polar_problem(radius, angle, heading).replace(scene=scene,
                                                                cost=cost)
+
+
+def _scene(scene):
+    if scene is None:
+        return paper_scene()
+    if isinstance(scene, dict):
+        return Scene(**scene)
+    if not isinstance(scene, Scene):
+        raise ValueError("scene must be a mobman.Scene, its as_dict() or "
+                         f"None, got {type(scene).__name__}")
+    return scene
+
+
+# --- the atlas in a fixed scene ----------------------------------------------
+
+#: The runs of :func:`scene_atlas`: the plain flows (15) and (24), and (16)
+#: and its extended analogue with the obstacle cost.
+ATLAS_RUNS = ("pinv", "extended", "pinv + obstacles", "extended + obstacles")
+#: Columns of :func:`scene_atlas`'s table; the first eight are those a
+#: peer's rows need to be appended (``pd.concat``) and read by
+#: :func:`success_rates` and :func:`mobman.figures.scene.atlas_maps`.
+ATLAS_COLUMNS = ["radius", "angle", "x", "y", "method", "reached", "clearance",
+                 "success", "heading", "status", "theta", "error", "njev",
+                 "reason"]
+#: The columns :func:`success_rates` and :func:`outcomes` read.
+RATE_COLUMNS = ("method", "reached", "clearance", "success")
+#: Outcome classes of a start, in the order of the maps' legend.
+OUTCOMES = ("success", "reached, collides", "not reached",
+            "start inside an obstacle")
+
+
+def _runs(runs):
+    """{run: (algorithm, with the obstacle cost)} of the run names."""
+    if isinstance(runs, str) or not hasattr(runs, "__iter__"):
+        raise ValueError(f"runs must be a sequence of run names, got {runs!r}")
+    runs = tuple(runs)
+    if not runs:
+        raise ValueError("runs must name at least one run among "
+                         + ", ".join(map(repr, ATLAS_RUNS)))
+    for run in runs:
+        if run not in ATLAS_RUNS:
+            raise ValueError(f"runs: unknown run {run!r}; expected names "
+                             f"among {', '.join(map(repr, ATLAS_RUNS))}")
+    if len(set(runs)) != len(runs):
+        raise ValueError(f"runs must not repeat a name, got {runs!r}")
+    return {run: (run.partition(" + ")[0], bool(run.partition(" + ")[2]))
+            for run in runs}
+
+
+def scene_atlas(radii=20, angles=20, heading=paper.Q03, scene=None,
+                weight=OBSTACLE_WEIGHT, runs=ATLAS_RUNS, cache_dir=None,
+                executor=None, progress=True, **options):
+    """The flows from a polar grid of starts in a fixed scene.
+
+    The convergence atlas (:func:`mobman.atlas.sweep`) with
+    :func:`scene_problem` as the builder: the plain flows (15) and (24),
+    and (16) with :class:`mobman.costs.Obstacles` of `weight` and its
+    extended analogue, from every start of
+    :func:`mobman.atlas.polar_grid` (radius 1 to 8 about the goal), all
+    at one heading. Two sweeps (without and with the cost), each cached
+    and checked by :func:`mobman.tables.run_cached` like the other atlas
+    tables.
+
+    A start whose footprint overlaps an obstacle is not run, and not an
+    error: each run has a row for it with status
+    :data:`mobman.atlas.NOT_RUN`, ``reached`` and ``success`` False, NaN
+    theta and error, the start's (negative) signed distance as its
+    clearance and ``reason`` naming the obstacle. :func:`success_rates`
+    counts such starts apart (``not_run``) and leaves them out of the
+    shares.
+
+    Parameters
+    ----------
+    radii, angles : int
+        Numbers of radii and angles of the grid.
+    heading : float
+        Initial heading q03 of every start.
+    scene : mobman.Scene, optional
+        With at least one obstacle; default
+        :func:`mobman.scene.paper_scene`.
+    weight : float
+        Weight of the obstacle cost, > 0.
+    runs : sequence of str
+        Among :data:`ATLAS_RUNS`.
+    cache_dir, executor, progress, **options
+        As for :func:`mobman.atlas.sweep`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per start and run, columns :data:`ATLAS_COLUMNS`:
+        ``method`` the run's name, ``reached`` whether ||e|| < tol
+        (the run converged to y_d), ``clearance`` the minimum signed
+        distance of the final motion, ``success`` reached and
+        clearance >= 0, ``reason`` "" for a start that was run.
+        ``attrs``: ``loaded`` (every sweep read from the cache),
+        ``seconds`` (their computation), ``scene``, ``weight``.
+    """
+    r, a = polar_grid(radii, angles)
+    heading = _finite_number(heading, "heading")
+    scene = _scene(scene)
+    if not len(scene):
+        raise ValueError("scene must hold at least one obstacle (without "
+                         "obstacles, use mobman.atlas.sweep)")
+    weight = check_positive(weight, "weight")
+    plan_runs = _runs(runs)
+    parts = []
+    for with_cost in (False, True):
+        algs = [alg for alg, c in plan_runs.values() if c == with_cost]
+        if not algs:
+            continue
+        t = sweep(r, a, headings=(heading,), algorithms=algs,
+                  executor=executor, progress=progress, cache_dir=cache_dir,
+                  problem=scene_problem,
+                  problem_options={"scene": scene.as_dict(),
+                                   "weight": weight if with_cost else None},
+                  **options)
+        parts.append(t.assign(method=t.algorithm + (" + obstacles" if with_cost
+                                                     else "")))
+    table = pd.concat(parts, ignore_index=True)
+    table["method"] = pd.Categorical(table.method, categories=list(plan_runs))
+    table = table.sort_values("method", kind="stable").reset_index(drop=True)
+    table["method"] = table.method.astype(str)
+    table = table.rename(columns={"converged": "reached"})
+    table["success"] = table.reached & (table.clearance >= 0)
+    refused = table.status == NOT_RUN
+    names = np.array(scene.names)[scene.signed_distance(
+        table.loc[refused, ["x", "y"]].to_numpy()).obstacle]
+    table["reason"] = ""
+    table.loc[refused, "reason"] = [f"start overlaps {n}" for n in names]
+    table = table[ATLAS_COLUMNS]
+    table.attrs = {"loaded": all(p.attrs.get("loaded", False) for p in parts),
+                   "seconds": float(sum(p.attrs.get("seconds", 0.0)
+                                        for p in parts)),
+                   "scene": scene.as_dict(), "weight": weight}
+    return table
+
+
+def _finite_number(value, name):
+    if (isinstance(value, (bool, np.bool_)) or not isinstance(
+            value, (int, float, np.integer, np.floating))
+            or not np.isfinite(value)):
+        raise ValueError(f"{name} must be a finite number, got {value!r}")
+    return float(value)
+
+
+def _rate_table(table):
+    if not isinstance(table, pd.DataFrame):
+        raise ValueError("table must be a pandas.DataFrame, got "
+                         f"{type(table).__name__}")
+    missing = [c for c in RATE_COLUMNS if c not in table.columns]
+    if missing:
+        raise ValueError(f"table must have the columns {', '.join(RATE_COLUMNS)};"
+                         f" missing {', '.join(missing)}")
+    if table.empty:
+        raise ValueError("table must have at least one row")
+    return table
+
+
+def _not_run(table):
+    """Rows of starts that were not run: a non-empty ``reason`` (a row
+    without the column, or with NaN there, e.g. a peer's, was run)."""
+    if "reason" not in table.columns:
+        return pd.Series(False, index=table.index)
+    return table.reason.fillna("").astype(str) != ""
+
+
+def outcomes(table):
+    """The outcome of each row, one of :data:`OUTCOMES`.
+
+    "start inside an obstacle" (not run, see :func:`scene_atlas`),
+    "success" (reached and clearance >= 0), "reached, collides" (reached
+    with clearance < 0 or unknown), "not reached". Works on any table
+    with the columns :data:`RATE_COLUMNS` (and ``reason``, optional).
+    """
+    t = _rate_table(table)
+    reached = t.reached.astype(bool)
+    out = np.where(_not_run(t), OUTCOMES[3],
+                   np.where(~reached, OUTCOMES[2],
+                            np.where(t.success.astype(bool), OUTCOMES[0],
+                                     OUTCOMES[1])))
+    return pd.Series(out, index=t.index, name="outcome")
+
+
+def success_rates(table):
+    """Per method: starts, reached, collision-free and success shares.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        A long table with the columns :data:`RATE_COLUMNS` (a
+        :func:`scene_atlas` table, with peers' rows appended).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Indexed by method, in the order of first appearance: ``starts``
+        (rows), ``not_run`` (starts inside an obstacle, see
+        :func:`scene_atlas`), and, as shares of the starts that were run,
+        ``reached`` (converged to y_d), ``collision_free`` (clearance
+        >= 0; NaN counts as not free), ``success`` (reached and
+        collision-free).
+    """
+    t = _rate_table(table)
+    refused = _not_run(t)
+    ran = t[~refused]
+    free = ran.clearance.astype(float) >= 0
+    success = ran.reached.astype(bool) & ran.success.astype(bool) & free
+    order = list(dict.fromkeys(t.method))
+    run_counts = ran.groupby("method").size().reindex(order, fill_value=0)
+
+    def share(values):
+        sums = values.groupby(ran.method).sum().reindex(order, fill_value=0)
+        return (sums / run_counts.replace(0, np.nan)).astype(float)
+
+    out = pd.DataFrame({
+        "starts": t.groupby("method").size().reindex(order).astype(int),
+        "not_run": refused.groupby(t.method).sum().reindex(order).astype(int),
+        "reached": share(ran.reached.astype(bool)),
+        "collision_free": share(free),
+        "success": share(success)})
+    out.index.name = "method"
+    return out

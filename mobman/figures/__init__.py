@@ -17,6 +17,7 @@ module                 figures
 ``beyond``             atlas maps, damping, animation
 ``robot``              any robot's planned motion, through its drawing
 ``routes``             the cost of the Jacobian by its two routes
+``scene``              a scene from above; atlas maps in a scene
 =====================  ==================================================
 """
 
@@ -30,7 +31,7 @@ from .paper_figures import (CAPTIONS, coinciding, convergence_figure,
 from .peers import peer_motions_figure, success_maps_figure  # noqa: F401
 from .robot import robot_motion_figure, robot_snapshots  # noqa: F401
 from .routes import jacobian_routes_figure  # noqa: F401
-from .scene import scene_figure  # noqa: F401
+from .scene import atlas_maps, draw_scene, scene_figure  # noqa: F401
 from .sections import (basis_figure, dexterity_figure, harmonics_figure,
                        lyapunov_figure, motions_figure, steps_figure)
 
@@ -40,4 +41,5 @@ __all__ = ["draw_robot", "robot_figure", "paths_figure", "convergence_figure",
            "atlas_figure", "animation", "damping_figure", "OUTCOMES",
            "basis_figure", "motions_figure", "steps_figure",
            "harmonics_figure", "dexterity_figure", "lyapunov_figure",
-           "robot_motion_figure", "robot_snapshots", "jacobian_routes_figure"]
+           "robot_motion_figure", "robot_snapshots", "jacobian_routes_figure",
+           "scene_figure", "atlas_maps", "draw_scene"]

@@ -16,6 +16,12 @@ OUTCOMES = {Status.CONVERGED: ("converged", "#4c9f70"),
             Status.STALLED: ("stalled", "#6c4675")}
 
 
+#: Fill of the animation's footprint disc where it overlaps an obstacle
+#: (Okabe-Ito vermillion).
+COLLISION_FACE = "#D55E00"
+#: Margin (length units) of the animation's window around a scene's parts.
+SCENE_MARGIN = 0.3
+
 #: Colour-bar labels of the numeric atlas maps: column -> what a colour means.
 VALUE_LABELS = {
     "theta": "θ needed to reach ||e|| < tol, log scale\n(white: did not converge)",
@@ -176,20 +182,33 @@ def animation(result, frames=40, dpi=60):
     `frames` instants evenly spread over [0, T] (red) and the instant
     written in the corner.
 
+    A run in a scene (``result.scene`` with obstacles) also shows the
+    obstacles, the footprint's swept region and its closest approach
+    (:func:`mobman.figures.scene.draw_scene`), the window widened to
+    hold them, and the footprint disc moving with the robot (dashed;
+    filled vermillion at the instants it overlaps an obstacle).
+
     The paths, axes and legend do not move, so they are rendered once, at
     `dpi`, into an image that fills the figure; a frame draws only that
-    image, the robot and one label, on a transparent axes laid exactly over
-    the path axes. (Drawing the whole figure for every frame cost about
-    0.25 s a frame, most of it laying out the same text again; matplotlib
-    draws each frame twice when it saves an animation.)
+    image, the robot (and its footprint) and one label, on a transparent
+    axes laid exactly over the path axes. (Drawing the whole figure for
+    every frame cost about 0.25 s a frame, most of it laying out the same
+    text again; matplotlib draws each frame twice when it saves an
+    animation.)
     """
     from matplotlib.animation import FuncAnimation
     from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.patches import Circle
 
     frames = int(frames)
     if frames < 1:
         raise ValueError(f"frames must be a positive integer, got {frames}")
     fig = paths_figure(result)
+    scene = getattr(result, "scene", None)
+    scene = scene if scene is not None and len(scene) else None
+    xy = result.trajectory[["q1", "q2"]].to_numpy()
+    if scene is not None:
+        _scene_still(fig.axes[0], scene, xy)
     fig.set_dpi(dpi)
     canvas = FigureCanvasAgg(fig)
     canvas.draw()                       # the layout, once, and the still picture
@@ -210,12 +229,48 @@ def animation(result, frames=40, dpi=60):
                         ha="left", va="top", fontsize="small")
     steps = result.kin.steps
     index = np.linspace(0, steps, frames).round().astype(int)
+    hits = (scene.signed_distance(xy[index]).value < 0 if scene is not None
+            else np.zeros(frames, bool))
 
     def draw(k):
         for artist in moving.lines + moving.patches:
             artist.remove()
+        if scene is not None:     # under the robot
+            moving.add_patch(Circle(xy[index[k]], scene.footprint, ls="--",
+                                    lw=1.0, ec="k", fill=bool(hits[k]),
+                                    fc=COLLISION_FACE, alpha=0.6))
         draw_robot(moving, result.kin, result.p, index[k], colour="C3")
         clock.set_text(f"t = {index[k] / steps * result.kin.T:.2f}")
         return []
 
     return FuncAnimation(fig, draw, frames=frames, interval=80)
+
+
+def _scene_still(ax, scene, xy):
+    """The scene on the path axes of :func:`paths_figure`: obstacles,
+    swept footprint, closest approach; the window widened to hold the
+    swept region and the closest obstacle; the legend made again with
+    the scene's entries (as paths_figure places it)."""
+    from .scene import draw_scene
+
+    c = draw_scene(ax, scene, xy)
+    f = scene.footprint
+    pts = [xy - f, xy + f, [ax.get_xlim()[0], ax.get_ylim()[0]],
+           [ax.get_xlim()[1], ax.get_ylim()[1]]]
+    if c.obstacle >= 0:
+        nc = len(scene.circles)
+        if c.obstacle < nc:
+            cx, cy, r = scene.circles[c.obstacle]
+            pts.append([[cx - r, cy - r], [cx + r, cy + r]])
+        else:
+            pts.append(scene.polygons[c.obstacle - nc])
+    pts = np.vstack(pts)
+    lo, hi = pts.min(0) - SCENE_MARGIN, pts.max(0) + SCENE_MARGIN
+    ax.set(xlim=(lo[0], hi[0]), ylim=(lo[1], hi[1]))
+    wide = ax.get_subplotspec().get_gridspec().nrows == 2   # paths_figure's WIDE
+    if wide:
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.25), ncol=3,
+                  fontsize="small", frameon=False)
+    else:
+        ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0),
+                  fontsize="small", frameon=False)

@@ -1,12 +1,14 @@
 """A scene seen from above: obstacles, swept footprints, closest approach."""
 
 import numpy as np
-from matplotlib.patches import Circle, PathPatch, Polygon
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Circle, Patch, PathPatch, Polygon
 from matplotlib.path import Path
 
-from ._base import XLABEL, YLABEL, _new
+from ._base import DPI, XLABEL, YLABEL, _new
 
-__all__ = ["scene_figure"]
+__all__ = ["scene_figure", "atlas_maps", "draw_scene", "OUTCOME_STYLES"]
 
 #: Colours of the obstacles (face, edge).
 OBSTACLE_FACE, OBSTACLE_EDGE = "0.72", "0.25"
@@ -201,3 +203,155 @@ def _label(ax, scene, group):
                 if away[1] < -0.3 else "center", fontsize="x-small",
                 color=colour, zorder=Z_MARK + 1,
                 bbox=dict(fc="white", ec="none", alpha=0.75, pad=1))
+
+
+# --- the atlas in a fixed scene ----------------------------------------------
+
+#: Outcome of a start (:func:`mobman.obstacles_report.outcomes`) -> (colour,
+#: marker, filled). Okabe-Ito colours, safe for the common colour-vision
+#: deficiencies, and a marker of its own for each, so the maps also read
+#: in grey.
+OUTCOME_STYLES = {"success": ("#009E73", "o", True),
+                  "reached, collides": ("#D55E00", "X", True),
+                  "not reached": ("#0072B2", "^", False),
+                  "start inside an obstacle": ("#000000", "s", False)}
+#: Marker area (points^2) of a start on an atlas map.
+START_SIZE = 16
+#: Side (inches) of one panel of :func:`atlas_maps`.
+PANEL_SIZE = 3.6
+
+
+def atlas_maps(table, scene, methods=None, goal=(0.0, 0.0),
+               paper_starts=True, title=None):
+    """Outcome of every start of a scene atlas, one panel per method.
+
+    Each start is drawn where it lies in the plane, at (x, y), with the
+    colour and marker of its outcome (:data:`OUTCOME_STYLES`): success
+    (reached y_d and clearance >= 0), reached but collides, not reached,
+    start inside an obstacle (not run). The obstacles are drawn, the
+    goal's projection is a cross, and each panel's title gives the
+    method's success share of the starts that were run, from
+    :func:`mobman.obstacles_report.success_rates`.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        A :func:`mobman.obstacles_report.scene_atlas` table (peers' rows
+        appended with the same columns are welcome).
+    scene : mobman.Scene
+        The scene of the atlas.
+    methods : sequence of str, optional
+        Which methods, in this order (default: all, in the table's).
+    goal : (float, float) or None
+        The goal's projection on the floor (None: not drawn).
+    paper_starts : bool
+        Mark the paper's starts P, Q, R (white circles).
+    title : str, optional
+        Figure title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One axes per method.
+    """
+    from ..obstacles_report import outcomes, success_rates
+    from ..paper import START_POINTS
+    from ..scene import Scene
+
+    if not isinstance(scene, Scene):
+        raise ValueError("scene must be a mobman.Scene, got "
+                         f"{type(scene).__name__}")
+    rates = success_rates(table)
+    for col in ("x", "y"):
+        if col not in table.columns:
+            raise ValueError(f"table must have the columns x and y; missing {col}")
+    methods = list(rates.index) if methods is None else _methods(methods,
+                                                                 rates.index)
+    outcome = outcomes(table)
+    ncols = int(np.ceil(np.sqrt(len(methods))))
+    nrows = -(-len(methods) // ncols)
+    fig = Figure(figsize=(PANEL_SIZE * ncols, PANEL_SIZE * nrows + 0.9),
+                 layout="constrained", dpi=DPI)
+    xy = table[["x", "y"]].to_numpy(dtype=float)
+    lo = np.nanmin(xy, axis=0) - 2 * scene.footprint
+    hi = np.nanmax(xy, axis=0) + 2 * scene.footprint
+    for i, method in enumerate(methods):
+        ax = fig.add_subplot(nrows, ncols, i + 1)
+        _draw_obstacles(ax, scene)
+        rows = (table.method == method).to_numpy()
+        for name, (colour, marker, filled) in OUTCOME_STYLES.items():
+            pick = rows & (outcome == name).to_numpy()
+            ax.scatter(xy[pick, 0], xy[pick, 1], s=START_SIZE, marker=marker,
+                       c=colour if filled else "none", edgecolors=colour,
+                       linewidths=0.4 if filled else 0.9, zorder=Z_MARK,
+                       label=name)
+        if goal is not None:
+            ax.plot(*goal, "x", color="k", ms=8, mew=2, zorder=Z_MARK + 1)
+        if paper_starts:
+            for label, (radius, angle) in START_POINTS.items():
+                at = (radius * np.cos(angle), radius * np.sin(angle))
+                ax.plot(*at, "o", ms=7, mfc="white", mec="k", mew=1.2,
+                        zorder=Z_MARK - 1)
+                ax.annotate(label, at, xytext=(5, 5), textcoords="offset points",
+                            fontsize=9, fontweight="bold", zorder=Z_MARK + 1)
+        r = rates.loc[method]
+        run = int(r.starts - r.not_run)
+        ax.set_title(f"{method}\nsuccess {r.success:.0%} of {run} starts",
+                     fontsize=10)
+        ax.set(aspect="equal", xlim=(lo[0], hi[0]), ylim=(lo[1], hi[1]))
+        ax.tick_params(labelsize=8)
+        if i % ncols == 0:
+            ax.set_ylabel(YLABEL, fontsize=8)
+        if i // ncols == nrows - 1:
+            ax.set_xlabel(XLABEL, fontsize=8)
+    handles = [Line2D([], [], ls="none", marker=m, ms=6,
+                      mfc=c if filled else "none", mec=c, label=name)
+               for name, (c, m, filled) in OUTCOME_STYLES.items()]
+    handles.append(Patch(fc=OBSTACLE_FACE, ec=OBSTACLE_EDGE, label="obstacle"))
+    if goal is not None:
+        handles.append(Line2D([], [], ls="none", marker="x", color="k", mew=2,
+                              label="$y_d$ (projection)"))
+    if paper_starts:
+        handles.append(Line2D([], [], ls="none", marker="o", mfc="white",
+                              mec="k", mew=1.2, label="the paper's P, Q, R"))
+    fig.legend(handles=handles, loc="outside lower center",
+               ncol=min(len(handles), 4), fontsize="small", frameon=False)
+    fig.suptitle(title or f"outcome of each start, footprint radius "
+                 f"{scene.footprint:g}")
+    return fig
+
+
+def _methods(methods, known):
+    if isinstance(methods, str) or not hasattr(methods, "__iter__"):
+        raise ValueError(f"methods must be a sequence of method names, got "
+                         f"{methods!r}")
+    methods = list(methods)
+    bad = [m for m in methods if m not in set(known)]
+    if not methods or bad:
+        raise ValueError(f"methods: unknown method {bad[0] if bad else None!r}"
+                         f"; expected names among "
+                         f"{', '.join(map(repr, known))}")
+    return methods
+
+
+def draw_scene(ax, scene, xy, segments=True):
+    """Obstacles, the swept footprint along `xy` and its closest approach.
+
+    The still part of a scene on an existing axes (the animation's path
+    axes): the obstacles (each with its name), the region swept by the
+    footprint disc along the platform positions `xy` (N, 2), and the
+    footprint at the closest approach (dashed, with a cross). Returns
+    the :class:`mobman.scene.Clearance`.
+    """
+    xy = _paths(np.asarray(xy, dtype=float))["path"]
+    f = scene.footprint
+    _draw_obstacles(ax, scene)
+    ax.add_patch(PathPatch(_swept(xy, f), fc="C0", ec="none",
+                           alpha=SWEPT_ALPHA, zorder=Z_SWEPT,
+                           label=f"swept footprint (radius {f:g})"))
+    c = scene.clearance(xy, segments=segments)
+    if np.isfinite(c.value):
+        _mark(ax, f, c, "C0")
+        ax.plot([], [], "X", color="C0", mec="k", mew=0.5,
+                label=f"closest approach: clearance {c.value:.2f}\n({c.name})")
+    return c
