@@ -256,6 +256,7 @@ def atlas_maps(table, scene, methods=None, goal=(0.0, 0.0),
     """
     from ..obstacles_report import outcomes, success_rates
     from ..paper import START_POINTS
+    from ..problem import polar_start
     from ..scene import Scene
 
     if not isinstance(scene, Scene):
@@ -289,7 +290,7 @@ def atlas_maps(table, scene, methods=None, goal=(0.0, 0.0),
             ax.plot(*goal, "x", color="k", ms=8, mew=2, zorder=Z_MARK + 1)
         if paper_starts:
             for label, (radius, angle) in START_POINTS.items():
-                at = (radius * np.cos(angle), radius * np.sin(angle))
+                at = polar_start(radius, angle)[:2]
                 ax.plot(*at, "o", ms=7, mfc="white", mec="k", mew=1.2,
                         zorder=Z_MARK - 1)
                 ax.annotate(label, at, xytext=(5, 5), textcoords="offset points",
