@@ -11,6 +11,14 @@ scene against IPOPT's least ||p||^2 solution
 ``"min_energy"``, started from the same p0), and IPOPT started from the
 flow's end point (which tells whether the two are one local minimum).
 
+An atlas with a fixed scene: :func:`scene_atlas`, the plain and the
+obstacle-avoiding flows from a polar grid of starts (a cached
+:func:`mobman.atlas.sweep` with the builder :func:`scene_problem`), one
+long table with a row per start and method; :func:`success_rates` (per
+method: reached, collision-free, reached and collision-free) and
+:func:`outcomes` read it, and any table of the same columns (a peer's
+rows appended with ``pd.concat``).
+
 Every number of the tables is computed here; a test calls the same
 functions.
 """

@@ -143,8 +143,9 @@ def test_atlas_maps_one_panel_per_method_with_its_rate(cached):
     assert len(fig.axes) == len(FAST_RUNS)
     rates = orp.success_rates(table)
     for ax, method in zip(fig.axes, FAST_RUNS):
-        assert ax.get_title() == (f"{method}\nsuccess "
-                                  f"{rates.success[method]:.0%} of 9 starts")
+        ok = int(table[table.method == method].success.sum())
+        assert ax.get_title() == (f"{method}\nsuccess {rates.success[method]:.0%}"
+                                  f" ({ok} of 9 starts run)")
         starts = sum(len(c.get_offsets()) for c in ax.collections)
         assert starts == 9                        # every start drawn once
         faces = [p for p in ax.patches if p.get_facecolor()[:3]

@@ -274,8 +274,16 @@ def atlas_maps(table, scene, methods=None, goal=(0.0, 0.0),
     fig = Figure(figsize=(PANEL_SIZE * ncols, PANEL_SIZE * nrows + 0.9),
                  layout="constrained", dpi=DPI)
     xy = table[["x", "y"]].to_numpy(dtype=float)
-    lo = np.nanmin(xy, axis=0) - 2 * scene.footprint
-    hi = np.nanmax(xy, axis=0) + 2 * scene.footprint
+    # a square about the goal holding the starts, obstacles and P, Q, R
+    pts = [xy, *[np.array([[cx - r, cy - r], [cx + r, cy + r]])
+                 for cx, cy, r in scene.circles],
+           *[np.array(v) for v in scene.polygons]]
+    if paper_starts:
+        pts.append(np.array([polar_start(*ra)[:2]
+                             for ra in START_POINTS.values()]))
+    centre = np.zeros(2) if goal is None else np.asarray(goal, dtype=float)
+    half = np.nanmax(np.abs(np.vstack(pts) - centre)) + 2 * scene.footprint
+    lo, hi = centre - half, centre + half
     for i, method in enumerate(methods):
         ax = fig.add_subplot(nrows, ncols, i + 1)
         _draw_obstacles(ax, scene)
@@ -297,7 +305,8 @@ def atlas_maps(table, scene, methods=None, goal=(0.0, 0.0),
                             fontsize=9, fontweight="bold", zorder=Z_MARK + 1)
         r = rates.loc[method]
         run = int(r.starts - r.not_run)
-        ax.set_title(f"{method}\nsuccess {r.success:.0%} of {run} starts",
+        ax.set_title(f"{method}\nsuccess {r.success:.0%} ("
+                     f"{round(r.success * run)} of {run} starts run)",
                      fontsize=10)
         ax.set(aspect="equal", xlim=(lo[0], hi[0]), ylim=(lo[1], hi[1]))
         ax.tick_params(labelsize=8)
