@@ -188,7 +188,7 @@ ATLAS_RUNS = ("pinv", "extended", "pinv + obstacles", "extended + obstacles")
 #: :func:`success_rates` and :func:`mobman.figures.scene.atlas_maps`.
 ATLAS_COLUMNS = ["radius", "angle", "x", "y", "method", "reached", "clearance",
                  "success", "heading", "status", "theta", "error", "njev",
-                 "reason"]
+                 "dexterity_min", "reason"]
 #: The columns :func:`success_rates` and :func:`outcomes` read.
 RATE_COLUMNS = ("method", "reached", "clearance", "success")
 #: Outcome classes of a start, in the order of the maps' legend.
