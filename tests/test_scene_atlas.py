@@ -215,3 +215,19 @@ def test_scene_atlas_bad_input_is_one_line(kwargs, match):
     with pytest.raises(ValueError, match=match) as err:
         orp.scene_atlas(progress=False, **kwargs)
     assert "\n" not in str(err.value)
+
+
+@pytest.mark.slow
+def test_scene_atlas_default_runs_on_a_small_grid():
+    """All four runs (the extended flow with the cost stalls from some
+    starts after thousands of Jacobians: about 10 s here)."""
+    table = orp.scene_atlas(radii=3, angles=3, progress=False,
+                            executor=cf.ThreadPoolExecutor(2))
+    assert list(dict.fromkeys(table.method)) == list(orp.ATLAS_RUNS)
+    rates = orp.success_rates(table)
+    assert (rates.starts == 9).all() and (rates.not_run == 0).all()
+    # (16) with the obstacle cost clears every start its plain flow hits
+    by = table.set_index(["method", "radius", "angle"]).sort_index()
+    hit = by.loc["pinv"].clearance < 0
+    assert hit.any() and by.loc["pinv + obstacles"].success[hit].all()
+    assert not (table.success & ~table.reached).any()

@@ -64,19 +64,21 @@ def _swept(xy, radius):
     return Path(np.array(verts), codes)
 
 
-def _draw_obstacles(ax, scene):
+def _draw_obstacles(ax, scene, names=True):
+    """The obstacles, each with its name above it (unless not `names`)."""
+    name = _name if names else (lambda *args: None)
     for i, (cx, cy, r) in enumerate(scene.circles):
         ax.add_patch(Circle((cx, cy), r, fc=OBSTACLE_FACE, ec=OBSTACLE_EDGE,
                             lw=1.2, zorder=Z_OBSTACLE,
                             label="obstacle" if i == 0 else None))
-        _name(ax, scene.names[i], (cx, cy + r))
+        name(ax, scene.names[i], (cx, cy + r))
     nc = len(scene.circles)
     for i, v in enumerate(scene.polygons):
         ax.add_patch(Polygon(v, closed=True, fc=OBSTACLE_FACE,
                              ec=OBSTACLE_EDGE, lw=1.2, zorder=Z_OBSTACLE,
                              label="obstacle" if i + nc == 0 else None))
         v = np.array(v)
-        _name(ax, scene.names[nc + i], (v[:, 0].mean(), v[:, 1].max()))
+        name(ax, scene.names[nc + i], (v[:, 0].mean(), v[:, 1].max()))
 
 
 def _name(ax, name, top):
@@ -286,7 +288,7 @@ def atlas_maps(table, scene, methods=None, goal=(0.0, 0.0),
     lo, hi = centre - half, centre + half
     for i, method in enumerate(methods):
         ax = fig.add_subplot(nrows, ncols, i + 1)
-        _draw_obstacles(ax, scene)
+        _draw_obstacles(ax, scene, names=False)   # the starts would hide them
         rows = (table.method == method).to_numpy()
         for name, (colour, marker, filled) in OUTCOME_STYLES.items():
             pick = rows & (outcome == name).to_numpy()
