@@ -7,6 +7,9 @@ a running cost sum_k w_k c(q_k) both to the forward sensitivities stored at
 every node and to central differences.
 """
 
+import types
+
+import numba
 import numpy as np
 import pytest
 
@@ -267,12 +270,39 @@ def test_sparse_costates_refuse_a_foreign_tape():
         kin.kernel.rk4_sparse_costates(tape, phi, h, np.zeros((2, 3, 4)))
 
 
+class _LazyNumba:
+    """numba, but ``njit([signature], ...)`` drops the eager signature, so a
+    kernel function compiles on its first call only."""
+
+    def __getattr__(self, name):
+        return getattr(numba, name)
+
+    @staticmethod
+    def njit(*args, **kwargs):
+        if args and not callable(args[0]):
+            args = args[1:]
+        return numba.njit(*args, **kwargs)
+
+
+def _kernel_compiled_on_call(fields, sizes):
+    """kernel._compile_in_memory, the same template and header, with the
+    functions compiled on their first call instead of all six at import."""
+    mod = types.ModuleType("mobman_kernel_in_memory_lazy")
+    mod.__dict__.update(numba=_LazyNumba(), np=np, _fields=fields)
+    exec(compile(kernel._header(*sizes, False) + kernel._body(),
+                 str(kernel._TEMPLATE), "exec"), mod.__dict__)
+    return mod
+
+
 def test_a_pattern_that_does_not_hold_is_reported():
     """A kernel compiled with an entry of A missing from the pattern says
     so (held False) where that entry is nonzero."""
     pl = model.kinematic_car()
     pa, pb = kernel.sparsity(pl)
-    k = kernel._compile_in_memory(pl.fields, (pl.n, pl.m, 3, (pa[1:], pb)))
+    # Only rk4_sparse_tape is called: compiling it alone (about 5 s) instead
+    # of the six eager kernels of _compile_in_memory (about 20 s) checks the
+    # same compiled code of the template with the same header.
+    k = _kernel_compiled_on_call(pl.fields, (pl.n, pl.m, 3, (pa[1:], pb)))
     kin = paper.kinematics("P", harmonics=1)
     p = configurations(kin)[1]
     c, q0, lam, phi, h = grid(kin, p)
