@@ -42,10 +42,9 @@ def contents(folder):
     return {p.name: p.read_bytes() for p in sorted(folder.iterdir())}
 
 
-def test_reproduce_writes_figures_and_table(tmp_path):
-    out = tmp_path / "figs"
-    res = mobman("reproduce", "--out", str(out))
-    assert res.returncode == 0, res.stderr
+def check_reproduced(out):
+    """What ``reproduce --out out`` must leave: every file, none empty or
+    hidden, the provenance and the nine runs' table."""
     names = sorted(f.name for f in out.iterdir())
     assert names == FIGURES
     assert json.loads((out / "provenance.json").read_text())["lock_sha256"]
@@ -58,6 +57,21 @@ def test_reproduce_writes_figures_and_table(tmp_path):
                                    "evaluations", "min_dexterity"]
     assert len(table) == 9
     assert table.converged.sum() == 8
+
+
+def test_reproduce_writes_figures_and_table(tmp_path, capsys):
+    # In this process: the same command without a second interpreter's
+    # imports (about 3 s); the command line itself (python -m mobman
+    # reproduce) is checked by test_reproduce_is_byte_identical_... (slow).
+    import matplotlib.pyplot as plt
+    out = tmp_path / "figs"
+    try:
+        assert main(["reproduce", "--out", str(out)]) == 0
+    finally:
+        plt.close("all")
+    assert capsys.readouterr().out.strip().endswith(
+        f"wrote {len(FIGURES)} files to {out}")
+    check_reproduced(out)
 
 
 @pytest.mark.parametrize("args, match", [
@@ -113,7 +127,9 @@ def test_reproduce_is_byte_identical_and_heals_a_killed_run(tmp_path, monkeypatc
     # provenance.json records the date of the run, or SOURCE_DATE_EPOCH's
     monkeypatch.setenv("SOURCE_DATE_EPOCH", "1765584000")
     first, second = tmp_path / "first", tmp_path / "second"
-    assert mobman("reproduce", "--out", str(first)).returncode == 0
+    res = mobman("reproduce", "--out", str(first))
+    assert res.returncode == 0, res.stderr
+    check_reproduced(first)
     killed = subprocess.run([sys.executable, "-c", KILLED_RUN, "reproduce",
                              "--out", str(second)], capture_output=True)
     assert killed.returncode == -signal.SIGKILL
