@@ -136,16 +136,20 @@ def test_compare_says_which_peer_is_missing(monkeypatch, package):
         monkeypatch.setitem(sys.modules, name, None)   # import fails
     for sub in ("base", "control", "util"):
         monkeypatch.setitem(sys.modules, f"{package}.{sub}", None)
+    # every method of the missing package, one (the quickest) of the other,
+    # which still runs: the other two of it are not what this test checks
+    other = ("ompl KPIECE1",) if package == "casadi" else ("casadi min_energy",)
+    gone = peers.CASADI if package == "casadi" else peers.OMPL
     with pytest.warns(peers.PeerUnavailableWarning) as caught:
         table = peers.compare(starts=("R",), algorithms=("pinv",), peers=(),
-                              casadi=tuple(peers.CASADI),
-                              ompl=tuple(peers.OMPL), budget=1.0)
+                              casadi=tuple(peers.CASADI) if package == "casadi" else other,
+                              ompl=tuple(peers.OMPL) if package == "ompl" else other,
+                              budget=1.0)
     text = [str(w.message) for w in caught]
     assert any(package in t and peers.INSTALL in t for t in text)
-    gone = peers.CASADI if package == "casadi" else peers.OMPL
     assert set(table.attrs["skipped"]) == set(gone)
     assert not set(table.method) & set(gone)
-    assert "mobman pinv" in set(table.method)
+    assert {"mobman pinv", *other} <= set(table.method)
 
 
 def test_summary_takes_medians_over_successes():
