@@ -18,8 +18,22 @@ P0 = paper.initial_configuration()
 
 
 @pytest.fixture(scope="module")
-def min_energy():
-    return pc.coefficient_solver("min_energy")
+def solvers():
+    """One IPOPT solver per objective for the module: building one costs
+    about 0.5 s, a solve 0.05 s, and a solve keeps no state (nlpsol is
+    called afresh with x0 and the parameters each time)."""
+    built = {}
+
+    def solver(objective):
+        if objective not in built:
+            built[objective] = pc.coefficient_solver(objective)
+        return built[objective]
+    return solver
+
+
+@pytest.fixture(scope="module")
+def min_energy(solvers):
+    return solvers("min_energy")
 
 
 # --- CasADi in the coefficient space ------------------------------------
@@ -37,8 +51,9 @@ def test_casadi_end_point_is_mobmans_kernel():
 
 @pytest.mark.parametrize("objective", list(pc.OBJECTIVES))
 @pytest.mark.parametrize("start", list(paper.START_POINTS))
-def test_casadi_solutions_reach_the_goal_by_mobmans_kernel(objective, start):
-    solve = pc.coefficient_solver(objective)
+def test_casadi_solutions_reach_the_goal_by_mobmans_kernel(objective, start,
+                                                          solvers):
+    solve = solvers(objective)
     r = solve(paper.start_posture(start), P0)
     assert r["ipopt_success"], r["ipopt_status"]
     err = np.linalg.norm(paper.kinematics(start).output(r["p"]) - paper.YD)
@@ -55,11 +70,11 @@ def test_min_energy_is_below_every_flow(min_energy):
         assert np.linalg.norm(r["p"]) <= np.linalg.norm(res.p) + 1e-9
 
 
-def test_min_change_from_a_solution_stays_there():
+def test_min_change_from_a_solution_stays_there(solvers):
     # p0 already reaches the goal (well inside tol): the nearest is p0
     kin = paper.kinematics("R")
     res = paper.run("R", "pinv", tol=1e-4)
-    r = pc.coefficient_solver("min_change")(paper.start_posture("R"), res.p)
+    r = solvers("min_change")(paper.start_posture("R"), res.p)
     assert np.linalg.norm(kin.output(res.p) - paper.YD) < 1e-4
     assert np.allclose(r["p"], res.p, atol=1e-6)
 
