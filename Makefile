@@ -37,6 +37,8 @@ NBVAL_CACHE ?= $(NB_CACHE)
 TIMINGS    := $(BUILD)/timings
 NOTEBOOKS  := $(sort $(wildcard notebooks/*.ipynb))
 # xdist hands out files in this order: the long "beyond the paper" notebooks first
+# (make test passes --no-loadscope-reorder: by default xdist (3.9 in the lock) hands out the
+# files with the most items first, which put notebook 10 behind 16 test files)
 NOTEBOOKS_HEAVY_FIRST := $(shell printf '%s\n' $(NOTEBOOKS) | sort -r)
 # the book's MyST text notebooks (pages with code cells, e.g. the reproduction report)
 TEXT_NOTEBOOKS := $(shell grep -l '^kernelspec:' book/*.md 2>/dev/null)
@@ -113,7 +115,7 @@ test: $(STAMP) ## unit tests and every notebook's stored outputs against a fresh
 	$(BIN)/python notebooks/execute.py --cache $(NB_CACHE)
 	@$(call time_step,compile,$(BIN)/python book/timings.py --warm)
 	@$(call time_step,test,$(KERNEL_ENV) MOBMAN_NB_CACHE=$(NBVAL_CACHE) $(NBVAL) $(XDIST) \
-	  $(if $(XDIST),--dist loadfile) -m "not slow" $(NOTEBOOKS_HEAVY_FIRST) tests)
+	  $(if $(XDIST),--dist loadfile --no-loadscope-reorder) -m "not slow" $(NOTEBOOKS_HEAVY_FIRST) tests)
 
 test-slow: $(STAMP) ## the unit tests marked slow (fresh kernel compiles, CLI subprocesses, Dask); .ci/run runs them
 	@$(call time_step,test-slow,MPLBACKEND=Agg $(BIN)/python -m pytest $(XDIST) -p no:cacheprovider -m slow tests)
