@@ -37,7 +37,7 @@ NBVAL_CACHE ?= $(NB_CACHE)
 TIMINGS    := $(BUILD)/timings
 NOTEBOOKS  := $(sort $(wildcard notebooks/*.ipynb))
 # xdist hands out files in this order: the long "beyond the paper" notebooks first
-# (make test passes --no-loadscope-reorder: by default xdist (3.9 in the lock) hands out the
+# (make test passes --no-loadscope-reorder, an option of xdist >= 3.8: by default xdist hands out the
 # files with the most items first, which put notebook 10 behind 16 test files)
 NOTEBOOKS_HEAVY_FIRST := $(shell printf '%s\n' $(NOTEBOOKS) | sort -r)
 # the book's MyST text notebooks (pages with code cells, e.g. the reproduction report)
