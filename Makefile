@@ -126,7 +126,7 @@ unit: $(STAMP) ## unit tests only
 nbval: $(STAMP) ## only the notebooks against their stored outputs (NB=... for some)
 	$(BIN)/python notebooks/execute.py --cache $(NB_CACHE)
 	@$(call time_step,compile,$(BIN)/python book/timings.py --warm)
-	@$(call time_step,nbval,$(KERNEL_ENV) MOBMAN_NB_CACHE=$(NBVAL_CACHE) $(NBVAL) $(XDIST) $(if $(XDIST),--dist loadfile) $(or $(NB),$(NOTEBOOKS)))
+	@$(call time_step,nbval,$(KERNEL_ENV) MOBMAN_NB_CACHE=$(NBVAL_CACHE) $(NBVAL) $(XDIST) $(if $(XDIST),--dist loadfile --no-loadscope-reorder) $(or $(NB),$(NOTEBOOKS)))
 
 check-prose: $(STAMP) ## fail on numbers typed into the prose of the notebooks and pages (NB=... for some; allow-list: book/prose_allowlist.txt)
 	@$(call time_step,check-prose,$(BIN)/python book/check_prose.py $(NB))

@@ -38,7 +38,7 @@ from .scene import Scene, paper_scene
 from .status import Status
 
 __all__ = ["scene_runs", "scene_table", "energy_table", "decay_table",
-           "projected_moves", "scene_problem", "scene_atlas",
+           "projected_moves", "peer_atlas", "PEER_PLANNERS", "scene_problem", "scene_atlas",
            "success_rates", "outcomes", "OBSTACLE_WEIGHT", "ENERGY_WEIGHT",
            "SCENE_COLUMNS", "ENERGY_COLUMNS", "ATLAS_RUNS", "ATLAS_COLUMNS",
            "RATE_COLUMNS", "OUTCOMES"]
@@ -497,3 +497,68 @@ def projected_moves(cost, starts=("P", "Q", "R"), theta=2.0, **options):
     return pd.DataFrame(rows, columns=["start", "gradient", "orthogonal",
                                        "oblique", "rate_orthogonal",
                                        "rate_oblique"])
+
+
+#: Peers of :func:`peer_atlas`: IPOPT over the scene atlas's grid, OMPL's
+#: planners over a coarser one (chapter 11's rule: a budget per problem).
+PEER_PLANNERS = ("KPIECE1", "RRT")
+
+
+def peer_atlas(radii=20, angles=20, ompl_grid=(5, 5), scene=None,
+               planners=PEER_PLANNERS, cache_dir=None, executor=None,
+               progress=False):
+    """The peers over a grid of starts in a fixed scene, as atlas rows.
+
+    IPOPT in the coefficients of (2) with the clearance constraints
+    (:func:`mobman.peers.grids.casadi_atlas` with the scene, min ||p||^2)
+    from the same `radii` x `angles` polar starts as :func:`scene_atlas`,
+    and OMPL's `planners` with the state validity checker
+    (:func:`mobman.peers.grids.ompl_atlas`) from the coarser `ompl_grid`
+    (chapter 11's rule: OMPL spends a time budget per problem). Both are
+    cached like the atlas. Every result is re-checked by mobman's kernel
+    (the grids' reached and clearance columns).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns radius, angle, x, y, method ("IPOPT, coefficients",
+        "OMPL KPIECE1", ...), reached, clearance, success and reason ("start
+        overlaps ..." for a start inside an obstacle, which is not run):
+        rows that :func:`success_rates`, :func:`outcomes` and
+        :func:`mobman.figures.scene.atlas_maps` read, and that
+        ``pd.concat`` appends to a :func:`scene_atlas` table.
+    """
+    from .peers import grids
+    scene = _scene(scene)
+    if (isinstance(ompl_grid, str) or not hasattr(ompl_grid, "__len__")
+            or len(ompl_grid) != 2):
+        raise ValueError("ompl_grid must be (radii, angles), two counts, "
+                         f"got {ompl_grid!r}")
+    nr, na = (int(check_positive(n, "ompl_grid", integer=True))
+              for n in ompl_grid)
+    parts = []
+    r, a = polar_grid(radii, angles)
+    ip = grids.casadi_atlas(r, a, scene=scene, cache_dir=cache_dir,
+                            executor=executor, progress=progress)
+    parts.append(ip.assign(method="IPOPT, coefficients"))
+    r5, a5 = polar_grid(nr, na)
+    og = grids.ompl_atlas(r5, a5, planners=planners, scene=scene,
+                          cache_dir=cache_dir, executor=executor,
+                          progress=progress)
+    parts.append(og.assign(method="OMPL " + og.planner))
+    rows = []
+    for t in parts:
+        refused = scene.signed_distance(t[["x", "y"]].to_numpy())
+        names = np.array(scene.names)[refused.obstacle]
+        out = pd.DataFrame({
+            "radius": t.radius, "angle": t.angle, "x": t.x, "y": t.y,
+            "method": t.method, "reached": t.converged.astype(bool),
+            "clearance": t.clearance.astype(float),
+            "success": t.success.astype(bool),
+            "reason": np.where(refused.value < 0,
+                               [f"start overlaps {n}" for n in names], "")})
+        out.loc[refused.value < 0, ["reached", "success"]] = False
+        rows.append(out)
+    table = pd.concat(rows, ignore_index=True)
+    table.attrs = {"loaded": all(t.attrs.get("loaded", False) for t in parts)}
+    return table

@@ -237,3 +237,31 @@ def test_scene_atlas_default_runs_on_a_small_grid():
     hit = by.loc["pinv"].clearance < 0
     assert hit.any() and by.loc["pinv + obstacles"].success[hit].all()
     assert not (table.success & ~table.reached).any()
+
+
+@pytest.mark.parametrize("grid", [5, (5,), (5, 5, 5), "55", (0, 5), (5, 2.5)])
+def test_peer_atlas_bad_ompl_grid_is_one_line(grid):
+    with pytest.raises(ValueError, match="ompl_grid"):
+        orp.peer_atlas(2, 2, grid)
+
+
+@pytest.mark.slow
+def test_peer_atlas_rows_append_to_the_scene_atlas(tmp_path):
+    pytest.importorskip("casadi")
+    pytest.importorskip("ompl")
+    # radii 1, 4.5, 8 at angle 0; the start at 4.5 overlaps circles[0]
+    scene = Scene(circles=[(4.5, 0.2, 0.3), (2.5, 0.15, 0.5)])
+    peers = orp.peer_atlas(3, 1, (1, 1), scene=scene, cache_dir=tmp_path)
+    assert set(peers.method) == {"IPOPT, coefficients", "OMPL KPIECE1",
+                                 "OMPL RRT"}
+    ip = peers[peers.method == "IPOPT, coefficients"].set_index("radius")
+    assert ip.reason[4.5].startswith("start overlaps circles[0]")
+    assert not ip.success[4.5] and not ip.reached[4.5]
+    assert ip.success[8.0] and ip.clearance[8.0] >= 0
+    assert ip.reason[8.0] == "" and ip.reason[1.0] == ""
+    assert not (peers.success & ~peers.reached).any()
+    rates = orp.success_rates(peers)
+    assert rates.loc["IPOPT, coefficients", "not_run"] == 1
+    again = orp.peer_atlas(3, 1, (1, 1), scene=scene, cache_dir=tmp_path)
+    assert again.attrs["loaded"]
+    pd.testing.assert_frame_equal(peers, again)
