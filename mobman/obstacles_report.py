@@ -522,7 +522,8 @@ def peer_atlas(radii=20, angles=20, ompl_grid=(5, 5), scene=None,
     -------
     pandas.DataFrame
         Columns radius, angle, x, y, method ("IPOPT, coefficients",
-        "OMPL KPIECE1", ...), reached, clearance, success and reason ("start
+        "OMPL KPIECE1", ...), reached, clearance, success, message (IPOPT's
+        return status, OMPL's message) and reason ("start
         overlaps ..." for a start inside an obstacle, which is not run):
         rows that :func:`success_rates`, :func:`outcomes` and
         :func:`mobman.figures.scene.atlas_maps` read, and that
@@ -540,7 +541,7 @@ def peer_atlas(radii=20, angles=20, ompl_grid=(5, 5), scene=None,
     r, a = polar_grid(radii, angles)
     ip = grids.casadi_atlas(r, a, scene=scene, cache_dir=cache_dir,
                             executor=executor, progress=progress)
-    parts.append(ip.assign(method="IPOPT, coefficients"))
+    parts.append(ip.assign(method="IPOPT, coefficients", message=ip.status))
     r5, a5 = polar_grid(nr, na)
     og = grids.ompl_atlas(r5, a5, planners=planners, scene=scene,
                           cache_dir=cache_dir, executor=executor,
@@ -555,6 +556,7 @@ def peer_atlas(radii=20, angles=20, ompl_grid=(5, 5), scene=None,
             "method": t.method, "reached": t.converged.astype(bool),
             "clearance": t.clearance.astype(float),
             "success": t.success.astype(bool),
+            "message": t.message.astype(str),
             "reason": np.where(refused.value < 0,
                                [f"start overlaps {n}" for n in names], "")})
         out.loc[refused.value < 0, ["reached", "success"]] = False
