@@ -1,11 +1,15 @@
 """The kernel cache: keys over everything compiled in, self-healing files.
 
 The user model lives in a module written to a temporary folder; every
-test uses its own ``MOBMAN_CACHE_DIR``.
+test uses its own ``MOBMAN_CACHE_DIR``. The tests that need the car's kernel
+already in their cache start from a copy of one compiled once per run
+(:func:`prefill`); each still compiles whatever its check is about (a
+repair, an in-memory kernel).
 """
 
 import importlib
 import os
+import shutil
 import subprocess
 import sys
 import textwrap
@@ -132,8 +136,11 @@ def test_key_covers_helpers_globals_and_the_generated_source(tmp_path, monkeypat
 
 @pytest.mark.slow
 @pytest.mark.parametrize("specialise", [False, True])
-def test_kernels_per_model_and_number_of_harmonics(cache, monkeypatch, specialise):
+def test_kernels_per_model_and_number_of_harmonics(cache, prebuilt, monkeypatch,
+                                                   specialise):
     """One kernel per model, or one per model and basis size (SPECIALISE_NB)."""
+    for nb in ((3, 5, 7) if specialise else (3,)):    # compiled once per run
+        prebuilt(cache, nb, specialise)
     monkeypatch.setattr(kernel, "SPECIALISE_NB", specialise)
     kernels = {kernel.rk4_for(paper.robot().platform, nb) for nb in (3, 5, 7, 3)}
     assert len(kernels) == (3 if specialise else 1)
@@ -145,12 +152,50 @@ def test_kernels_per_model_and_number_of_harmonics(cache, monkeypatch, specialis
     assert len(dispatcher.signatures) == 1
 
 
-def fresh_kernel(platform):
+def fresh_kernel(platform, nb=5):
     """rk4_for as in a new process: no kernel kept in memory."""
     kernel._KERNELS.clear()
     for name in [n for n in sys.modules if n.startswith("mobman_kernel_rk4_")]:
         del sys.modules[name]
-    return kernel.rk4_for(platform, 5)
+    return kernel.rk4_for(platform, nb)
+
+
+def hits_misses(kern):
+    """numba's cache hits and misses of the kernel's two RK4 functions."""
+    stats = [kern.rk4_states.stats, kern.rk4_sensitivities.stats]
+    return (sum(sum(s.cache_hits.values()) for s in stats),
+            sum(sum(s.cache_misses.values()) for s in stats))
+
+
+@pytest.fixture(scope="session")
+def prebuilt(shared_folder):
+    """``prefill(cache, nb, specialise=True)``: put the car's kernel for `nb`
+    (NB_ = nb, or NB_ = 0 if not `specialise`) into `cache`, compiled once
+    per run (in a folder of its own, shared by xdist's workers: a fresh
+    compile there, with no CacheWarning); returns ``integrate`` of the
+    freshly compiled kernel when nb = 5, else None."""
+    def build(folder, nb, specialise):
+        with pytest.MonkeyPatch.context() as mp:
+            mp.setenv("MOBMAN_CACHE_DIR", str(folder))
+            mp.setattr(kernel, "SPECIALISE_NB", specialise)
+            platform = paper.robot().platform
+            with warnings.catch_warnings():
+                warnings.simplefilter("error", CacheWarning)
+                kern = fresh_kernel(platform, nb)
+            assert hits_misses(kern) == (0, 2)        # a fresh compile
+            if nb == 5:
+                np.save(folder / "reference.npy", integrate(kern, platform))
+            kernel._KERNELS.clear()                   # no kernel kept in memory
+            for name in [n for n in sys.modules if n.startswith("mobman_kernel_rk4_")]:
+                del sys.modules[name]
+
+    def prefill(cache, nb, specialise=True):
+        folder = shared_folder(f"car-kernel-nb{nb}-{int(specialise)}",
+                               lambda f: build(f, nb, specialise))
+        shutil.copytree(folder / "kernels", cache / "kernels", dirs_exist_ok=True)
+        ref = folder / "reference.npy"
+        return np.load(ref) if ref.exists() else None
+    return prefill
 
 
 def integrate(kern, platform):
@@ -171,11 +216,15 @@ def cut(path):
 @pytest.mark.parametrize("damage", [
     "truncated .py", "truncated .nbi", "truncated .nbc", "garbage .nbi",
     "empty .py"])
-def test_a_corrupt_kernel_cache_is_a_miss_and_is_repaired(cache, damage):
+def test_a_corrupt_kernel_cache_is_a_miss_and_is_repaired(cache, prebuilt, damage):
     platform = paper.robot().platform
+    compiled = prebuilt(cache, 5)       # the cache a first process leaves
     with warnings.catch_warnings():
         warnings.simplefilter("error", CacheWarning)
-        reference = integrate(fresh_kernel(platform), platform)
+        kern = fresh_kernel(platform)
+        reference = integrate(kern, platform)
+    assert hits_misses(kern) == (2, 0)          # loaded from that cache
+    assert np.array_equal(reference, compiled)
     folder = cache / "kernels"
     kind = damage.split()[-1]
     if kind == ".py":
@@ -192,7 +241,11 @@ def test_a_corrupt_kernel_cache_is_a_miss_and_is_repaired(cache, damage):
             path.write_bytes(os.urandom(64))
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        healed = integrate(fresh_kernel(platform), platform)
+        kern = fresh_kernel(platform)
+        healed = integrate(kern, platform)
+    # a .py rewritten as it was leaves numba's files valid: loaded again;
+    # a damaged numba file is a miss: compiled again
+    assert hits_misses(kern) == ((2, 0) if kind == ".py" else (0, 2))
     assert np.array_equal(healed, reference)
     cache_warnings = [w for w in caught if issubclass(w.category, CacheWarning)]
     assert len(cache_warnings) == 1
@@ -205,7 +258,7 @@ def test_a_corrupt_kernel_cache_is_a_miss_and_is_repaired(cache, damage):
 
 
 @pytest.mark.slow
-def test_no_usable_cache_location_compiles_in_memory(cache, monkeypatch):
+def test_no_usable_cache_location_compiles_in_memory(cache, prebuilt, monkeypatch):
     """A read-only kernel folder with an unwritable HOME: numba finds no
     cache locator and raises RuntimeError; that is a miss too."""
     from numba.core import caching
@@ -214,7 +267,9 @@ def test_no_usable_cache_location_compiles_in_memory(cache, monkeypatch):
         raise PermissionError("read-only file system")
 
     platform = paper.robot().platform
+    compiled = prebuilt(cache, 5)
     reference = integrate(fresh_kernel(platform), platform)
+    assert np.array_equal(reference, compiled)
     monkeypatch.setattr(caching._CacheLocator, "ensure_cache_path", unwritable)
     with pytest.warns(CacheWarning, match="unusable") as record:
         kern = fresh_kernel(platform)
@@ -254,17 +309,22 @@ def test_read_only_kernel_folder_and_home(tmp_path, cache):
 
 
 @pytest.mark.slow
-def test_kernels_specialised_to_nb_give_identical_results(cache, monkeypatch):
+def test_kernels_specialised_to_nb_give_identical_results(cache, prebuilt,
+                                                          monkeypatch):
     platform = paper.robot().platform
     kin = EndogenousKinematics(paper.robot(), [3.0, 1.0, 0.5, 0.0], harmonics=1)
     p = paper.initial_configuration(harmonics=1)
-    results = []
+    results, names = [], []
     for flag in (False, True):
+        prebuilt(cache, 3, flag)        # compiled once per run
         monkeypatch.setattr(kernel, "SPECIALISE_NB", flag)
-        kernel._KERNELS.clear()
-        kern = kernel.rk4_for(platform, 3)
+        kern = fresh_kernel(platform, 3)
+        assert hits_misses(kern) == (2, 0)      # the kernel of this flag's file
+        names.append(kern.__name__)
         results.append(kern.rk4_sensitivities(platform.params, kin.q0,
                                               p[:6].reshape(2, 3), kin._phi,
                                               kin.T / kin.steps))
     assert all(np.array_equal(a, b) for a, b in zip(*results))
     assert len(kernel_files(cache)) == 2      # NB_ = 0 and NB_ = 3
+    assert sorted(f"mobman_kernel_{f[:-3]}" for f in kernel_files(cache)) \
+        == sorted(names)                      # one kernel, one file, per flag
