@@ -515,12 +515,31 @@ def run_attr_model(folder, cache):
     return float(res.stdout.strip().splitlines()[-1])
 
 
+@pytest.fixture(scope="session")
+def attr_cache(shared_folder):
+    """``fill(cache)``: copy into `cache` the kernel cache a first process
+    running the attribute model (as written by ``write_attr_model()``)
+    leaves, compiled once per run; returns the y it printed."""
+    def build(folder):
+        (folder / "model").mkdir()
+        write_attr_model(folder / "model")
+        y = run_attr_model(folder / "model", folder / "cache")
+        (folder / "y").write_text(repr(y))
+
+    def fill(cache):
+        folder = shared_folder("attr-model-kernel", build)
+        shutil.copytree(folder / "cache", cache)
+        return float((folder / "y").read_text())
+    return fill
+
+
 @pytest.mark.slow
-def test_item2_editing_an_attribute_helper_between_processes(tmp_path):
+def test_item2_editing_an_attribute_helper_between_processes(tmp_path, attr_cache):
     """The probe's case: ``helpers_mod.scale()`` edited between two
     processes; the second must not load the old kernel."""
     cache = tmp_path / "cache"
     write_attr_model(tmp_path)
+    assert attr_cache(cache) == pytest.approx(2.0, rel=1e-12)   # a first process
     assert run_attr_model(tmp_path, cache) == pytest.approx(2.0, rel=1e-12)
     write_attr_model(tmp_path, scale="3.0")
     assert run_attr_model(tmp_path, cache) == pytest.approx(3.0, rel=1e-12)
@@ -691,13 +710,13 @@ def tree(folder):
 
 
 @pytest.mark.slow
-def test_item22_a_read_only_filled_cache_dir_is_used(tmp_path):
+def test_item22_a_read_only_filled_cache_dir_is_used(tmp_path, attr_cache):
     if not read_only_mount_works(tmp_path):
         pytest.skip("no read-only bind mount here (needs root and unshare -m)")
     cache, home = tmp_path / "cache", tmp_path / "home"
     home.mkdir()
     write_attr_model(tmp_path)
-    reference = run_attr_model(tmp_path, cache)       # fills the cache
+    reference = attr_cache(cache)       # the cache a first process fills
     before = tree(cache)
     y, hits, misses, name, stderr = run_read_only(tmp_path, cache, home)
     assert y == reference
