@@ -111,9 +111,27 @@ def test_run_reports_outcome(capsys):
     assert "stalled" in capsys.readouterr().out
 
 
+#: ``python -m mobman`` (its entry point, :func:`mobman.cli.run_module`) with a
+#: smaller plan benchmark: the checks below read the lines' labels and units,
+#: not the costs, so 4 + 2 grid starts, 3 random ones and one round of timing
+#: (as in test_plan_benchmark_rows) check what the 36 + 9 + 40 starts and
+#: three rounds of the default did, in half a second of its ten (the random
+#: row's label still names bench.RANDOM_STARTS, 40: a constant of the text).
+SMALL_BENCH = """
+import functools, sys
+from mobman import bench
+from mobman.cli import run_module
+bench.plan_benchmark = functools.partial(
+    bench.plan_benchmark, grid={"exponential": (2, 2), "RK45": (1, 2)},
+    rounds=1, random=3)
+sys.exit(run_module(sys.argv[1:]))
+"""
+
+
 @pytest.mark.slow
 def test_bench_prints_three_methods_and_runs():
-    res = mobman("bench", "--repeat", "1", "--number", "50", "--no-atlas")
+    res = subprocess.run([sys.executable, "-c", SMALL_BENCH, "bench", "--repeat", "1",
+                          "--number", "50", "--no-atlas"], capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
     assert "kin.jacobian" in res.stdout and "solve_ivp" in res.stdout
     assert "forward differences" in res.stdout and "nine paper runs" in res.stdout
