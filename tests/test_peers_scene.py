@@ -330,7 +330,12 @@ def test_summary_counts_successes_and_the_least_clearance():
 @pytest.mark.slow
 def test_compare_from_P_every_method():
     pytest.importorskip("ompl")
-    t = scenes.compare(starts=("P",), stepper="exponential").set_index("method")
+    # OMPL's budget: 1 s, not 5. Seeded, RRT finds its path in about 0.05 s
+    # (the same path as with 5 s); KPIECE1 finds none from P with either
+    # budget and spends all of it: the table's successes are those of 5 s.
+    t = scenes.compare(starts=("P",), stepper="exponential",
+                       budget=1.0).set_index("method")
+    assert t.loc["OMPL RRT", "success"]      # so the checks below cover it
     assert list(t.index) == list(scenes.METHODS)
     assert not t.loc["pinv", "success"] and t.loc["pinv", "reached"]
     assert t.loc["pinv + obstacles", "success"]
