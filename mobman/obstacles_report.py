@@ -510,11 +510,13 @@ def peer_atlas(radii=20, angles=20, ompl_grid=(5, 5), scene=None,
     """The peers over a grid of starts in a fixed scene, as atlas rows.
 
     IPOPT in the coefficients of (2) with the clearance constraints
-    (:func:`mobman.peers.grids.casadi_atlas` with the scene, min ||p||^2)
+    (:func:`mobman.peers.grids.casadi_atlas` with the scene, min ||p||^2),
+    IPOPT by multiple shooting with the same constraints and
+    least_squares, blind to the obstacles (:func:`mobman.peers.scenes.grid`),
     from the same `radii` x `angles` polar starts as :func:`scene_atlas`,
     and OMPL's `planners` with the state validity checker
     (:func:`mobman.peers.grids.ompl_atlas`) from the coarser `ompl_grid`
-    (chapter 11's rule: OMPL spends a time budget per problem). Both are
+    (chapter 11's rule: OMPL spends a time budget per problem). All are
     cached like the atlas. Every result is re-checked by mobman's kernel
     (the grids' reached and clearance columns).
 
@@ -522,14 +524,15 @@ def peer_atlas(radii=20, angles=20, ompl_grid=(5, 5), scene=None,
     -------
     pandas.DataFrame
         Columns radius, angle, x, y, method ("IPOPT, coefficients",
-        "OMPL KPIECE1", ...), reached, clearance, success, message (IPOPT's
-        return status, OMPL's message) and reason ("start
-        overlaps ..." for a start inside an obstacle, which is not run):
+        "IPOPT, multiple shooting", "least_squares", "OMPL KPIECE1", ...),
+        reached, clearance, success, message (IPOPT's return status,
+        OMPL's message) and reason ("start overlaps ..." for a start
+        inside an obstacle, which is not run):
         rows that :func:`success_rates`, :func:`outcomes` and
         :func:`mobman.figures.scene.atlas_maps` read, and that
         ``pd.concat`` appends to a :func:`scene_atlas` table.
     """
-    from .peers import grids
+    from .peers import grids, scenes
     scene = _scene(scene)
     if (isinstance(ompl_grid, str) or not hasattr(ompl_grid, "__len__")
             or len(ompl_grid) != 2):
@@ -542,6 +545,9 @@ def peer_atlas(radii=20, angles=20, ompl_grid=(5, 5), scene=None,
     ip = grids.casadi_atlas(r, a, scene=scene, cache_dir=cache_dir,
                             executor=executor, progress=progress)
     parts.append(ip.assign(method="IPOPT, coefficients", message=ip.status))
+    others = scenes.grid(r, a, scene=scene, cache_dir=cache_dir,
+                         executor=executor, progress=progress)
+    parts.append(others.assign(converged=others.reached))
     r5, a5 = polar_grid(nr, na)
     og = grids.ompl_atlas(r5, a5, planners=planners, scene=scene,
                           cache_dir=cache_dir, executor=executor,

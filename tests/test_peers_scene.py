@@ -395,3 +395,37 @@ def test_grids_with_a_scene_report_clearance_and_success():
     assert not og.converged.iloc[0]
     assert og.success.iloc[1] == (og.converged.iloc[1]
                                   and og.clearance.iloc[1] >= 0)
+
+
+# --- scenes.grid ---------------------------------------------------------------
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(methods=("pinv",)), "^methods must not name the flows"),
+    (dict(methods=("nope",)), "method"),
+    (dict(scene="paper"), "scene"),
+    (dict(tol=0), "tol"),
+    (dict(radii=[]), "radii"),
+])
+def test_grid_bad_input_is_one_line(kwargs, message):
+    args = dict(radii=[4.5], angles=[0.0])
+    args.update(kwargs)
+    with pytest.raises(ValueError, match=message):
+        scenes.grid(**args)
+
+
+@pytest.mark.slow
+def test_grid_rows_recheck_and_overlapping_starts(tmp_path):
+    pytest.importorskip("casadi")
+    scene = Scene(circles=[(4.5, 0.2, 0.3), (2.5, 0.15, 0.5)])
+    g = scenes.grid([4.5, 8.0], [0.0], scene=scene, cache_dir=tmp_path)
+    assert list(g.columns) == scenes.GRID_COLUMNS
+    by = g.set_index(["method", "radius"])
+    for m in scenes.GRID_METHODS:
+        assert not by.reached[m, 4.5] and "overlaps the start footprint" in by.message[m, 4.5]
+    # least_squares is blind: it reaches y_d through circles[1]
+    assert by.reached["least_squares", 8.0] and by.clearance["least_squares", 8.0] < 0
+    assert not by.success["least_squares", 8.0]
+    # multiple shooting with the clearance constraints: reached and clear
+    assert by.success["IPOPT, multiple shooting", 8.0]
+    assert by.clearance["IPOPT, multiple shooting", 8.0] >= 0
+    again = scenes.grid([4.5, 8.0], [0.0], scene=scene, cache_dir=tmp_path)
+    assert again.attrs["loaded"]

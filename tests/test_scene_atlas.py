@@ -253,7 +253,11 @@ def test_peer_atlas_rows_append_to_the_scene_atlas(tmp_path):
     scene = Scene(circles=[(4.5, 0.2, 0.3), (2.5, 0.15, 0.5)])
     peers = orp.peer_atlas(3, 1, (1, 1), scene=scene, cache_dir=tmp_path)
     assert set(peers.method) == {"IPOPT, coefficients", "OMPL KPIECE1",
-                                 "OMPL RRT"}
+                                 "OMPL RRT", "IPOPT, multiple shooting",
+                                 "least_squares"}
+    lsq = peers[peers.method == "least_squares"].set_index("radius")
+    assert lsq.reason[4.5].startswith("start overlaps circles[0]")
+    assert lsq.reached[8.0] and lsq.clearance[8.0] < 0   # blind: through circles[1]
     ip = peers[peers.method == "IPOPT, coefficients"].set_index("radius")
     assert ip.reason[4.5].startswith("start overlaps circles[0]")
     assert not ip.success[4.5] and not ip.reached[4.5]

@@ -51,7 +51,7 @@ from .least_squares import least_squares_run, motion_clearance
 from .side_by_side import energy_and_length
 
 __all__ = ["METHODS", "COLUMNS", "compare", "compare_batch", "compare_cached",
-           "summary"]
+           "summary", "grid", "grid_batch", "GRID_COLUMNS", "GRID_METHODS"]
 
 #: The methods of :func:`compare`: name -> what runs.
 METHODS = {
@@ -395,3 +395,99 @@ def compare_cached(scene=None, starts=("P", "Q", "R"), tol=paper.TOL,
     table["p"] = [None if np.isnan(p).all() else p for p in ps]
     table.attrs.update(flat.attrs)
     return table
+
+
+# --- over a grid of starts ---------------------------------------------------
+
+#: Columns of :func:`grid`'s table.
+GRID_COLUMNS = ["radius", "angle", "x", "y", "method", "reached", "clearance",
+                "success", "message"]
+#: Methods :func:`grid` runs by default: those of :data:`METHODS` that
+#: :mod:`mobman.peers.grids` does not (least_squares, multiple shooting).
+GRID_METHODS = ("least_squares", "IPOPT, multiple shooting")
+
+
+def grid_batch(tasks, settings):
+    """Worker for ``run_cached``: (radius, angle, method) tasks in a scene.
+
+    One row of :data:`GRID_COLUMNS` per task, from the polar start of
+    :func:`mobman.paper.polar_problem`, computed and re-checked as
+    :func:`compare` does (one IPOPT solver per method and batch). A start
+    whose footprint overlaps an obstacle is a row with its message.
+    """
+    scene = Scene(**settings["scene"])
+    tol = settings["tol"]
+    solvers, rows = {}, []
+    for radius, angle, method in tasks:
+        problem = paper.polar_problem(radius, angle)
+        q0 = problem.q0
+        head = (radius, angle, float(q0[0]), float(q0[1]), method)
+        try:
+            scene.check_start(q0)
+        except ValueError as exc:
+            rows.append((*head, False, float("nan"), False, str(exc)))
+            continue
+        if method in _IPOPT and method not in solvers:
+            solvers.update(_solvers((method,), (), scene, tol))
+        r = _run(method, "", problem, scene, solvers, {}, {}, tol,
+                 settings["budget"], settings["seed"])
+        rows.append((*head, bool(r["reached"]),
+                     float(np.nan if r["clearance"] is None
+                           else r["clearance"]),
+                     bool(r["success"]), str(r["message"] or "")))
+    return rows
+
+
+def grid(radii, angles, methods=GRID_METHODS, scene=None, tol=paper.TOL,
+         budget=_ompl.BUDGET, seed=_ompl.SEED, executor=None, progress=False,
+         cache_dir=None):
+    """Methods of :data:`METHODS` from every start of a polar grid in a scene.
+
+    The flows have their atlas (:func:`mobman.obstacles_report.scene_atlas`)
+    and IPOPT in the coefficients and OMPL theirs
+    (:mod:`mobman.peers.grids`); this runs any of the others, by default
+    least_squares and IPOPT by multiple shooting, with :func:`compare`'s
+    rules, cached like the atlas (tables ``peers-scene-grid-*``).
+
+    Parameters
+    ----------
+    radii, angles : array_like
+        The polar grid (:func:`mobman.atlas.polar_grid`).
+    methods : sequence of str
+        Names in :data:`METHODS` other than the flows.
+    scene : mobman.Scene, optional
+        Default :func:`mobman.scene.paper_scene`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns :data:`GRID_COLUMNS`, one row per (method, radius, angle).
+    """
+    from ..atlas import check_size
+    from ..errors import check_vector
+    from ._cache import run_cached
+    scene = _check_scene(scene)
+    radii, angles = check_vector(radii, "radii"), check_vector(angles, "angles")
+    for name, v in (("radii", radii), ("angles", angles)):
+        if not v.size:
+            raise ValueError(f"{name} must not be empty")
+    methods = check_names(methods, "methods", METHODS, "method", empty=False)
+    flows = [m for m in methods if m in _FLOWS]
+    if flows:
+        raise ValueError(f"methods must not name the flows ({flows}): "
+                         "mobman.obstacles_report.scene_atlas maps them")
+    tol = check_positive(tol, "tol")
+    budget = check_positive(budget, "budget")
+    seed = check_positive(seed, "seed", strict=False, integer=True)
+    check_executor(executor)
+    tasks = [(float(r), float(a), m) for m in methods for a in angles
+             for r in radii]
+    check_size(len(tasks), False, "grid")
+    dtypes = {**{c: float for c in GRID_COLUMNS}, "method": str,
+              "reached": bool, "success": bool, "message": str}
+    return run_cached(grid_batch, tasks,
+                      {"scene": scene.as_dict(), "tol": float(tol),
+                       "budget": float(budget), "seed": int(seed)},
+                      GRID_COLUMNS, dtypes, name="peers-scene-grid",
+                      executor=executor, progress=progress,
+                      cache_dir=cache_dir)
