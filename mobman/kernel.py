@@ -356,7 +356,19 @@ def _import_kernel(path, stem):
         except BaseException:
             del sys.modules[modname]
             raise
+        _guard_first_calls(mod)
     return mod
+
+
+def _guard_first_calls(mod):
+    """The functions a kernel compiles on their first call (the adjoint
+    sweep's, ``_on_first_call`` of the template) load after the import,
+    outside the repair of :func:`_cached_kernel`: an unreadable cache file
+    of theirs is a miss (a warning, the files removed, a recompilation)."""
+    for value in vars(mod).values():
+        cache = getattr(getattr(value, "dispatcher", None), "_cache", None)
+        if isinstance(cache, _guarded_class()):
+            cache.guard_load = True
 
 
 def _purge(module, name, key):

@@ -11,14 +11,16 @@ lam.shape[1]`` is a run-time size (one compiled kernel serves every number
 of harmonics), or the fixed number of basis functions of a kernel
 specialised to it (see :data:`mobman.kernel.SPECIALISE_NB`).
 
-The state kernels (``rk4_states``, ``rk4_sensitivities``, ``rk4_tape``) are
-compiled eagerly for one signature, :data:`STATE_SIG`, and the backward
-sweep ``rk4_costates`` for :data:`COSTATE_SIG`
-(read-only arrays accept writable ones, and ``'A'`` layouts accept any
-strides of ``c``, ``q0``, ``lam`` and the weights ``W``; the basis samples
-``phi`` and the tape are C-contiguous), so that loading or compiling
-happens when the kernel module is imported, where :mod:`mobman.kernel` can
-catch a broken cache, and a read-only ``q0`` needs no second compilation.
+The state kernels (``rk4_states``, ``rk4_sensitivities``) are compiled
+eagerly for one signature, :data:`STATE_SIG` (read-only arrays accept
+writable ones, and ``'A'`` layouts accept any strides of ``c``, ``q0``,
+``lam`` and the weights ``W``; the basis samples ``phi`` and the tape are
+C-contiguous), so that loading or compiling happens when the kernel module
+is imported, where :mod:`mobman.kernel` can catch a broken cache, and a
+read-only ``q0`` needs no second compilation. The adjoint sweep's
+(``rk4_tape``, ``rk4_costates`` for :data:`COSTATE_SIG`, and the sparse
+pair) have one signature too, compiled or loaded on their first call
+(:func:`_on_first_call`): a model on the forward route does not pay for them.
 
 The kernel integrates, on a uniform grid of `steps` RK4 steps over [0, T],
 
@@ -51,7 +53,7 @@ only the tape's controls u = lam phi and one final product with the basis
 samples depend on it, while the forward route carries n x m nb
 sensitivities (on the car with r = 3 the sweep is the faster route from 2
 harmonics on: ``mobman.bench.jacobian_routes``). ``rk4_adjoint`` is
-compiled on its first call; the others with the module.
+compiled on its first call for the types it is given.
 
 ``rk4_sparse_tape`` and ``rk4_sparse_costates`` are the same sweep on the
 model's sparsity pattern, a constant of the header (``PA_``, ``PB_``: the
@@ -74,6 +76,37 @@ _MAT = numba.types.Array(numba.float64, 2, "A", readonly=True)
 _GRID = numba.types.Array(numba.float64, 2, "C", readonly=True)
 #: Signature of rk4_states and rk4_sensitivities: (c, q0, lam, phi, h).
 STATE_SIG = (_VEC, _VEC, _MAT, _GRID, numba.float64)
+
+
+def _on_first_call(sig):
+    """``numba.njit(cache=CACHE)`` for the one signature `sig`, compiled (or
+    loaded from the cache) on the function's first call, not on import.
+
+    The adjoint sweep's functions: a model on the forward route never calls
+    them, and they are more than half of a kernel's compilation (about 6 of
+    10 s on the car), which a first build would otherwise pay for every
+    kernel. The first call compiles `sig` and disables any other
+    compilation (as an eager signature does: arrays of other layouts or
+    flags are converted, not compiled for), then puts the dispatcher in the
+    wrapper's place in this module. :mod:`mobman.kernel` gives the
+    dispatcher (``.dispatcher``) a cache whose unreadable files are a miss.
+    """
+    def wrap(fn):
+        dispatcher = numba.njit(cache=CACHE)(fn)
+
+        def first_call(*args):
+            if not first_call.compiled:
+                dispatcher.compile(sig)
+                dispatcher.disable_compile()
+                first_call.compiled = True
+                fn.__globals__[fn.__name__] = dispatcher
+            return dispatcher(*args)
+
+        first_call.__name__, first_call.__doc__ = fn.__name__, fn.__doc__
+        first_call.dispatcher, first_call.signature = dispatcher, sig
+        first_call.compiled = False
+        return first_call
+    return wrap
 
 
 @numba.njit(inline="always")
@@ -306,7 +339,7 @@ def _costates(As, Bts, phi, h, W):
     return np.dot(gr.T, phi).reshape((r, m * nb))
 
 
-@numba.njit([STATE_SIG], cache=CACHE)
+@_on_first_call(STATE_SIG)
 def rk4_tape(c, q0, lam, phi, h):
     """(q at the grid, As, Bts): the forward pass of the adjoint sweep.
 
@@ -318,7 +351,7 @@ def rk4_tape(c, q0, lam, phi, h):
     return _tape(c, q0, lam, phi, h)
 
 
-@numba.njit([COSTATE_SIG], cache=CACHE)
+@_on_first_call(COSTATE_SIG)
 def rk4_costates(As, Bts, phi, h, W):
     """G = sum_k W[k] dq_k/dlam, shape (r, m nb), from the tape of rk4_tape.
 
@@ -357,7 +390,7 @@ NZA_, NZB_ = len(ZA_), len(ZB_)
 ZA_, ZB_ = ZA_ or ((0, 0),), ZB_ or ((0, 0),)
 
 
-@numba.njit([STATE_SIG], cache=CACHE)
+@_on_first_call(STATE_SIG)
 def rk4_sparse_tape(c, q0, lam, phi, h):
     """(q at the grid, tape, held): rk4_tape keeping only the pattern.
 
@@ -472,7 +505,7 @@ _STAGES = numba.types.Array(numba.float64, 3, "C", readonly=True)
 SPARSE_COSTATE_SIG = (_STAGES, _GRID, numba.float64, _WEIGHTS)
 
 
-@numba.njit([SPARSE_COSTATE_SIG], cache=CACHE)
+@_on_first_call(SPARSE_COSTATE_SIG)
 def rk4_sparse_costates(tape, phi, h, W):
     """rk4_costates on the tape of rk4_sparse_tape: G, shape (r, m nb).
 

@@ -285,8 +285,9 @@ class _LazyNumba:
 
 
 def _kernel_compiled_on_call(fields, sizes):
-    """kernel._compile_in_memory, the same template and header, with the
-    functions compiled on their first call instead of all six at import."""
+    """kernel._compile_in_memory, the same template and header, with every
+    function compiled on its first call (the two state kernels too, which
+    _compile_in_memory compiles at import)."""
     mod = types.ModuleType("mobman_kernel_in_memory_lazy")
     mod.__dict__.update(numba=_LazyNumba(), np=np, _fields=fields)
     exec(compile(kernel._header(*sizes, False) + kernel._body(),
@@ -299,9 +300,9 @@ def test_a_pattern_that_does_not_hold_is_reported():
     so (held False) where that entry is nonzero."""
     pl = model.kinematic_car()
     pa, pb = kernel.sparsity(pl)
-    # Only rk4_sparse_tape is called: compiling it alone (about 5 s) instead
-    # of the six eager kernels of _compile_in_memory (about 20 s) checks the
-    # same compiled code of the template with the same header.
+    # Only rk4_sparse_tape is called: compiling it alone instead of also
+    # the two eager state kernels of _compile_in_memory checks the same
+    # compiled code of the template with the same header.
     k = _kernel_compiled_on_call(pl.fields, (pl.n, pl.m, 3, (pa[1:], pb)))
     kin = paper.kinematics("P", harmonics=1)
     p = configurations(kin)[1]

@@ -212,6 +212,47 @@ def cut(path):
     path.write_bytes(data[:len(data) // 2])
 
 
+def tape_of(kern, platform):
+    kin = EndogenousKinematics(paper.robot(), [3.0, 1.0, 0.5, 0.0])
+    lam = paper.initial_configuration()[:10].reshape(2, 5)
+    q, As, Bts = kern.rk4_tape(platform.params, kin.q0, lam, kin._phi,
+                               kin.T / kin.steps)
+    return np.concatenate([q.ravel(), As.ravel(), Bts.ravel()])
+
+
+@pytest.mark.slow
+def test_the_adjoint_sweep_compiles_on_its_first_call_and_heals(cache, prebuilt):
+    """rk4_tape is not compiled on import (a forward-route model never pays
+    for it); its first call compiles it once, later processes load it, and
+    a damaged cache file of it is a miss on that first call."""
+    platform = paper.robot().platform
+    prebuilt(cache, 5)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", CacheWarning)
+        kern = fresh_kernel(platform)
+        assert not kern.rk4_tape.compiled        # the wrapper: nothing yet
+        assert kern.rk4_tape.dispatcher.signatures == []
+        first = tape_of(kern, platform)
+        tape = kern.rk4_tape                     # the dispatcher took its place
+        assert tape.signatures and not tape._can_compile
+        assert sum(tape.stats.cache_misses.values()) == 1
+        assert np.array_equal(tape_of(kern, platform), first)
+        kern = fresh_kernel(platform)            # a new process: loaded
+        assert np.array_equal(tape_of(kern, platform), first)
+        assert sum(kern.rk4_tape.stats.cache_hits.values()) == 1
+    files = list((cache / "kernels").glob("__pycache__/rk4_*.rk4_tape-*.nbi"))
+    assert len(files) == 1
+    files[0].write_bytes(os.urandom(64))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        kern = fresh_kernel(platform)
+        assert caught == []                      # the import does not read it
+        healed = tape_of(kern, platform)
+    assert np.array_equal(healed, first)
+    messages = [str(w.message) for w in caught if issubclass(w.category, CacheWarning)]
+    assert len(messages) == 1 and "unusable" in messages[0] and "rk4_tape" in messages[0]
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("damage", [
     "truncated .py", "truncated .nbi", "truncated .nbc", "garbage .nbi",
