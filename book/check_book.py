@@ -15,7 +15,9 @@ aborted (and host names resolving nowhere).  For each page it checks that
 - the console shows no error and no script raised;
 - the page's download menu leads to the "Rerun this book" page;
 
-and saves a full-page screenshot under ``--screenshots`` for a person to look at.
+and saves a full-page screenshot under ``--screenshots`` for a person to look at
+(the first ``SHOT_HEIGHT`` pixels of a longer page).  ``--jobs`` browsers (default 2)
+take the pages from one queue.
 It also opens the landing page at 1400 x 900 (a laptop screen) and saves that
 first screen, unscrolled, as ``landing-1400x900.png``; it fails if the claims
 table or the rerun line does not fit on it, and if a link to one of the paper's
@@ -27,7 +29,9 @@ installs it).
 from __future__ import annotations
 
 import argparse
+import concurrent.futures
 import os
+import queue
 import shutil
 import sys
 import time
@@ -47,6 +51,11 @@ FIRST_SCREEN = {"table.mobman-claims": "the claims table",
 #: The rerun line: the paragraph that links to the rerun archive.
 RERUN_LINE = 'a[href$=".tar.gz"]'
 SKIP_DIRS = {"_static", "_sources", "_downloads", "_images", "figures", ".doctrees"}
+#: Screenshots stop at this height (px): the API reference is about 156,000 px tall,
+#: and its full-page shot alone took 27 s of the check's 70 s.
+SHOT_HEIGHT = 16_000
+#: Browsers checking pages at once (each page is still checked in a page of its own).
+JOBS = 2
 
 # Run in the page after load: wait for MathJax, then report what a reader sees.
 INSPECT = """async () => {
@@ -113,7 +122,10 @@ def check_page(context, root: Path, page_path: Path, shots: Path | None) -> dict
     page.wait_for_timeout(200)  # late console messages (fonts, deferred scripts)
     if shots is not None:
         name = str(page_path.relative_to(root)).replace(os.sep, "__").removesuffix(".html")
-        page.screenshot(path=str(shots / f"{name}.png"), full_page=True)
+        height = page.evaluate("document.documentElement.scrollHeight")
+        clip = None if height <= SHOT_HEIGHT else {"x": 0, "y": 0, "width": 1280,
+                                                    "height": SHOT_HEIGHT}
+        page.screenshot(path=str(shots / f"{name}.png"), full_page=True, clip=clip)
     page.close()
     found.update(requests=left, console=console)
     return found
@@ -173,6 +185,8 @@ def main(argv=None) -> int:
     ap.add_argument("html", type=Path, help="the built book, e.g. book/_build/html")
     ap.add_argument("--screenshots", type=Path, help="folder for one PNG per page")
     ap.add_argument("--chromium", help="Chromium executable (default: /usr/bin/chromium)")
+    ap.add_argument("--jobs", type=int, default=JOBS,
+                    help=f"browsers checking pages at once (default: {JOBS})")
     args = ap.parse_args(argv)
     chromium = find_chromium(args.chromium)
     if chromium is None:
@@ -193,33 +207,54 @@ def main(argv=None) -> int:
         args.screenshots.mkdir(parents=True)
     t0 = time.perf_counter()
     problems, totals = broken_equation_links(args.html), {"math": 0, "images": 0}
-    with sync_playwright() as pw:
-        browser = pw.chromium.launch(executable_path=chromium, headless=True,
-                                     args=CHROMIUM_ARGS)
-        context = browser.new_context(viewport={"width": 1280, "height": 900},
-                                      device_scale_factor=1, service_workers="block")
-        context.route("**/*", lambda route: route.continue_()
-                      if route.request.url.startswith(LOCAL_SCHEMES) else route.abort())
-        for path in pages:
-            rel = path.relative_to(args.html)
-            try:
-                f = check_page(context, args.html, path, args.screenshots)
-            except Exception as exc:  # noqa: BLE001 - a page that cannot load is a failure
-                problems.append(f"{rel}: could not be checked: {exc}")
-                continue
-            totals["math"] += f["math"]
-            totals["images"] += f["images"]
-            if f["math"] and not f["mathjax"]:
-                problems.append(f"{rel}: {f['math']} math spans but MathJax did not load")
-            problems += [f"{rel}: request left the machine: {u}" for u in f["requests"]]
-            problems += [f"{rel}: math not typeset: {t!r}" for t in f["untypeset"]]
-            problems += [f"{rel}: raw TeX in the text: {t!r}" for t in f["raw"]]
-            problems += [f"{rel}: image did not load: {s}" for s in f["broken"]]
-            problems += [f"{rel}: console error: {m}" for m in f["console"]]
-            if not f["rerun"]:
-                problems.append(f"{rel}: the download menu does not lead to the rerun page")
-        problems += check_landing(browser, args.html, args.screenshots)
-        browser.close()
+    todo = queue.SimpleQueue()
+    for path in pages:
+        todo.put(path)
+    found, landing = {}, []
+
+    def work(first):
+        # one playwright and one browser per thread (playwright's sync API
+        # is not shared between threads); pages are taken from one queue
+        with sync_playwright() as pw:
+            browser = pw.chromium.launch(executable_path=chromium, headless=True,
+                                         args=CHROMIUM_ARGS)
+            context = browser.new_context(viewport={"width": 1280, "height": 900},
+                                          device_scale_factor=1, service_workers="block")
+            context.route("**/*", lambda route: route.continue_()
+                          if route.request.url.startswith(LOCAL_SCHEMES) else route.abort())
+            while True:
+                try:
+                    path = todo.get_nowait()
+                except queue.Empty:
+                    break
+                try:
+                    found[path] = check_page(context, args.html, path, args.screenshots)
+                except Exception as exc:  # noqa: BLE001 - a page that cannot load is a failure
+                    found[path] = exc
+            if first:
+                landing.extend(check_landing(browser, args.html, args.screenshots))
+            browser.close()
+
+    with concurrent.futures.ThreadPoolExecutor(args.jobs) as pool:
+        for done in [pool.submit(work, i == 0) for i in range(args.jobs)]:
+            done.result()
+    for path in pages:
+        rel, f = path.relative_to(args.html), found[path]
+        if isinstance(f, Exception):
+            problems.append(f"{rel}: could not be checked: {f}")
+            continue
+        totals["math"] += f["math"]
+        totals["images"] += f["images"]
+        if f["math"] and not f["mathjax"]:
+            problems.append(f"{rel}: {f['math']} math spans but MathJax did not load")
+        problems += [f"{rel}: request left the machine: {u}" for u in f["requests"]]
+        problems += [f"{rel}: math not typeset: {t!r}" for t in f["untypeset"]]
+        problems += [f"{rel}: raw TeX in the text: {t!r}" for t in f["raw"]]
+        problems += [f"{rel}: image did not load: {s}" for s in f["broken"]]
+        problems += [f"{rel}: console error: {m}" for m in f["console"]]
+        if not f["rerun"]:
+            problems.append(f"{rel}: the download menu does not lead to the rerun page")
+    problems += landing
     print(f"check-book: {len(pages)} pages, {totals['math']} math spans, "
           f"{totals['images']} images, {len(problems)} problems "
           f"({time.perf_counter() - t0:.1f} s, Chromium {chromium})")

@@ -343,3 +343,28 @@ def test_docstring_warnings_are_listed_not_fatal(location, kept_out):
     assert len(problems.lines) == int(kept_out)
     info = logging.LogRecord("sphinx.x", logging.INFO, "", 0, "docstring of x", (), None)
     assert problems.filter(info) is True
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(check_book.find_chromium(None) is None, reason="no Chromium here")
+def test_check_book_reports_each_page_s_problems_with_two_browsers(tmp_path, capsys):
+    """Pages shared out to two browsers: each problem is still reported
+    under its page, and a clean page is not blamed."""
+    menu = ('<div class="dropdown-download-buttons">'
+            '<a href="book/rerun.html">rerun</a></div>')
+    (tmp_path / "book").mkdir()
+    (tmp_path / "book" / "intro.html").write_text(
+        '<html><body><p><strong>mobman</strong> subtitle</p>'
+        '<table class="mobman-claims"><tr><td>claim</td></tr></table>'
+        '<p><a href="x.tar.gz">rerun</a></p></body></html>')
+    for i in range(4):
+        (tmp_path / f"clean{i}.html").write_text(f"<html><body>{menu}<p>page {i}</p></body></html>")
+    (tmp_path / "broken.html").write_text(
+        f'<html><body>{menu}<img src="missing.png">'
+        '<script src="https://cdn.example.org/x.js"></script></body></html>')
+    assert check_book.main([str(tmp_path), "--jobs", "2"]) == 1
+    err = capsys.readouterr().err.splitlines()
+    assert any(line.strip().startswith("broken.html: image did not load: missing.png") for line in err)
+    assert any("broken.html: request left the machine: https://cdn.example.org/x.js" in line
+               for line in err)
+    assert not any("clean" in line for line in err)
