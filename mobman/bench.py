@@ -441,15 +441,19 @@ def _plan_cost(method, starts, problems, rounds, kin, points, reference,
 
 
 def controller_changes(n=ATLAS_GRID, before=None, after=None):
-    """Starts of the n x n x 3 atlas whose outcome the step controller changes.
+    """Starts of the n x n atlas whose outcome the step controller changes.
 
     The atlas (:func:`mobman.atlas.sweep`, heading 0, the atlas options) is
     run with the exponential stepper's ``controller="doubling"`` (the
-    default) and ``"predictive"``; `before` and
-    `after` may be given as such tables instead. Returns the rows where
-    ``converged`` or ``status`` differ: radius, angle, heading, algorithm,
-    and per controller the status, converged, error and njev (suffixes
-    ``_doubling``, ``_predictive``).
+    earlier default) and ``"predictive"`` (the default); `before` and
+    `after` may be given as such tables instead (any headings: notebook 08
+    passes its 50 x 50 x 3 sweeps). Returns the rows where ``converged`` or
+    ``status`` differ: radius, angle, heading, algorithm, per controller
+    the status, converged, error and njev (suffixes ``_doubling``,
+    ``_predictive``), and ``neighbours_differ``: how many of the start's
+    grid neighbours (one radius or one angle step away, the same heading
+    and algorithm, in `before`) have the other outcome under the doubling
+    controller, that is, whether the start lies on the edge of a band.
     """
     from . import atlas
     radii, angles = atlas.polar_grid(n, n)
@@ -464,7 +468,22 @@ def controller_changes(n=ATLAS_GRID, before=None, after=None):
                            suffixes=("_doubling", "_predictive"))
     changed = ((both.status_doubling != both.status_predictive)
                | (both.converged_doubling != both.converged_predictive))
-    return both[changed].reset_index(drop=True)
+    rows = both[changed].reset_index(drop=True)
+    grid = tables[0].set_index(keys).converged
+    r_axis = np.unique(tables[0].radius.to_numpy())
+    a_axis = np.unique(tables[0].angle.to_numpy())
+    differ = []
+    for row in rows.itertuples():
+        i, j = np.searchsorted(r_axis, row.radius), np.searchsorted(a_axis, row.angle)
+        near = [(r_axis[i + d], row.angle) for d in (-1, 1)
+                if 0 <= i + d < len(r_axis)]
+        near += [(row.radius, a_axis[(j + d) % len(a_axis)]) for d in (-1, 1)]
+        differ.append(sum(
+            bool(grid.get((r, a, row.heading, row.algorithm),
+                          row.converged_doubling) != row.converged_doubling)
+            for r, a in near))
+    rows["neighbours_differ"] = np.array(differ, dtype=int)
+    return rows
 
 
 def runs_benchmark():
@@ -507,6 +526,10 @@ def report(repeat=5, number=2000, with_atlas=True):
               f"{'njev':>6s} {'nfev':>6s} {'kernel share':>12s}"]
     grid_cost = {r["method"]: r["jacobians"] for r in plans
                  if r["starts"] == "grid"}
+    # the earlier default controller, on the same grid, for comparison
+    plans += [dict(row, method="exp/doubling") for row in plan_benchmark(
+        grid={"exponential": PLAN_GRID["exponential"]}, random=0,
+        options={"controller": "doubling"})]
     for row in plans:
         ratio = ("" if row["starts"] == "grid" else
                  f"  ({row['jacobians'] / grid_cost[row['method']]:.2f}x the "
@@ -706,7 +729,7 @@ def scaling_report(largest=SCALING_GRIDS[-1]):
 
 
 def jacobian_routes(harmonics=range(1, 17), repeat=41, number=20, points=8,
-                    robot=None, q0=None):
+                    robot=None, q0=None, dense=True):
     """Cost of one Jacobian (8) by the forward and the adjoint route.
 
     For each number of harmonics, on the paper's car with the RTR arm from
@@ -745,6 +768,11 @@ def jacobian_routes(harmonics=range(1, 17), repeat=41, number=20, points=8,
         None: the paper's robot from start P.
     q0 : array_like or None
         The start of `robot` (None: the origin).
+    dense : bool
+        Whether to time ``dense_adjoint`` too. False leaves its two kernel
+        functions uncompiled (about 2.6 s per number of harmonics on a
+        first run; notebook 02 shows only the two ``kin.jacobian`` routes),
+        and its columns NaN.
 
     Returns
     -------
@@ -829,6 +857,8 @@ def jacobian_routes(harmonics=range(1, 17), repeat=41, number=20, points=8,
                  "tape": lambda i: k.rk4_sparse_tape(c, q0k, lams[i], phi, h),
                  "costates": lambda i: k.rk4_sparse_costates(
                      tapes[i % 2], phi, h, C1)}
+        if not dense:
+            del calls["dense_adjoint"]
         deviation = 0.0
         for i in range(points):
             Jf = kin_f.jacobian(ps[i])
@@ -846,6 +876,8 @@ def jacobian_routes(harmonics=range(1, 17), repeat=41, number=20, points=8,
                     fn(j % points)
                 times[name].append((time.perf_counter() - t0) / number)
         t = {name: np.array(v) for name, v in times.items()}
+
+        t.setdefault("dense_adjoint", np.full(repeat, np.nan))
 
         def ratio(a, b):
             return float(np.median(t[a] / t[b]))

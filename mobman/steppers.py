@@ -65,8 +65,9 @@ EXP_LIKELY = 0.8
 #: accepted step; after a rejected one within [EXP_MIN_FACTOR,
 #: EXP_SHRINK]).
 EXP_TARGET, EXP_MIN_FACTOR, EXP_MAX_FACTOR = 0.7, 0.2, 4.0
-#: Step controllers of the exponential stepper (its option ``controller``).
-EXP_CONTROLLERS = ("doubling", "predictive")
+#: Step controllers of the exponential stepper (its option ``controller``;
+#: the default is "predictive").
+EXP_CONTROLLERS = ("predictive", "doubling")
 #: Forward Euler on de/dtheta = -gamma M e is stable for h gamma |lambda| < 2.
 EULER_LIMIT = 2.0
 
@@ -302,17 +303,18 @@ class Exponential(Stepper):
     phi1 = integral_0^1 expm(-gamma h M s) ds (from the eigenvalues of M
     when the gain says J G is symmetric, else from one matrix exponential).
     A step is accepted when the true error at p(h) is within ``EXP_RTOL``
-    ||e|| of e(h). With ``controller="doubling"`` (the default) an
-    accepted full step doubles (``EXP_GROW``) and a rejected one halves
-    (``EXP_SHRINK``). The deviation grows like h^2, so with
-    ``controller="predictive"`` the next step, accepted or not, is
-    h sqrt(EXP_TARGET / ratio), ratio the deviation over the allowed one
-    at this trial (between EXP_MIN_FACTOR and EXP_MAX_FACTOR times h, and
-    at most EXP_SHRINK h after a rejection): about a fifth fewer
-    J_rk4 per plan (``python -m mobman bench``), but other trajectories
-    (9 of the 7500 atlas outcomes change, ``bench.controller_changes``),
-    so it is not yet the default: the committed tables are made with the
-    doubling controller. This removes the stiffness of the adjoint
+    ||e|| of e(h). The deviation grows like h^2, so with
+    ``controller="predictive"`` (the default) the next step, accepted or
+    not, is h sqrt(EXP_TARGET / ratio), ratio the deviation over the
+    allowed one at this trial (between EXP_MIN_FACTOR and EXP_MAX_FACTOR
+    times h, and at most EXP_SHRINK h after a rejection). With
+    ``controller="doubling"`` (the earlier default) an accepted
+    full step doubles (``EXP_GROW``) and a rejected one halves
+    (``EXP_SHRINK``): about a quarter more J_rk4 per plan, most of it
+    state-only trials that are rejected (``python -m mobman bench`` prints
+    both). The two take other steps, so a few outcomes on the edge of a
+    failure band differ (``bench.controller_changes``; notebook 08 lists
+    them). The exponential step removes the stiffness of the adjoint
     flow (M = D has a wide spread of eigenvalues), which an explicit
     Runge-Kutta method pays for with tiny steps.
 
@@ -324,9 +326,9 @@ class Exponential(Stepper):
     floor_reason = ("the flow is too far from its linearisation at this "
                     "scale")
 
-    options = {"controller": "doubling"}
+    options = {"controller": "predictive"}
 
-    def __init__(self, flow, theta_max, p0, controller="doubling"):
+    def __init__(self, flow, theta_max, p0, controller="predictive"):
         super().__init__(flow, theta_max, p0)
         if controller not in EXP_CONTROLLERS:
             raise ValueError(f"controller must be one of {EXP_CONTROLLERS}, "

@@ -196,6 +196,19 @@ def test_jacobian_routes_table():
         bench.jacobian_routes(harmonics=(2,), repeat=0)
 
 
+def test_jacobian_routes_without_the_dense_sweep():
+    """dense=False (notebook 02): the dense sweep is not timed (NaN, not a
+    number that looks measured); the other routes are."""
+    from mobman import bench
+    table = bench.jacobian_routes(harmonics=(2,), repeat=2, number=1,
+                                  points=2, dense=False)
+    assert table.dense_adjoint_us.isna().all()
+    assert table.dense_adjoint_over_kin_jacobian.isna().all()
+    for name in ("kin_jacobian", "kin_adjoint", "forward", "adjoint"):
+        assert (table[f"{name}_us"] > 0).all()
+    assert (table.deviation < EXACT_TOL).all()
+
+
 @pytest.mark.parametrize("robot", ROBOTS)
 def test_identity_weight_gives_the_sensitivities(robot):
     """W = I at q(T) (r = n) gives S = dq(T)/dlam itself, and stacked rows

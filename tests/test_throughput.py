@@ -5,7 +5,7 @@ Jacobian (8)."""
 import numpy as np
 import pytest
 
-from mobman import EndogenousKinematics, bench, paper, plan
+from mobman import EndogenousKinematics, bench, paper, plan, steppers
 from mobman.errors import SingularConfigurationError
 from mobman.flows import ThetaFlow
 from mobman.frozen import _pinv_frozen, dexterity, equal, frozen
@@ -185,3 +185,36 @@ def test_predictive_controller_rejects_fewer_trials(name):
         assert old.status == new.status
     cost = {c: sum(r.njev + r.nfev for r in rs) for c, rs in runs.items()}
     assert cost["predictive"] < 0.8 * cost["doubling"]
+
+
+def test_predictive_is_the_default_controller():
+    stepper = steppers.METHODS["exponential"]
+    assert stepper.options["controller"] == "predictive"
+    res = plan(paper.problem("P"), method="exponential")
+    again = plan(paper.problem("P"), method="exponential", controller="predictive")
+    assert res.theta == again.theta and res.njev == again.njev
+    with pytest.raises(ValueError, match="controller must be one of"):
+        plan(paper.problem("P"), method="exponential", controller="halving")
+
+
+def test_controller_changes_marks_starts_on_the_edge_of_a_band():
+    """Given both tables: the changed rows only, and for each how many grid
+    neighbours had the other outcome under the doubling controller."""
+    import pandas as pd
+    radii, angles = [1.0, 2.0, 3.0], [0.0, 1.0, 2.0, 3.0]
+    rows = [(r, a, 0.0, "adjoint") for r in radii for a in angles]
+    before = pd.DataFrame(rows, columns=["radius", "angle", "heading", "algorithm"])
+    # a band: angle 1.0 fails at every radius under the doubling controller
+    before["converged"] = before.angle != 1.0
+    before["status"] = np.where(before.converged, 0, 3)
+    before["error"], before["njev"] = 0.01, 20
+    after = before.copy()
+    flip = (after.radius == 2.0) & (after.angle.isin([1.0, 3.0]))
+    after.loc[flip, "converged"] = ~after.loc[flip, "converged"]
+    after.loc[flip, "status"] = np.where(after.loc[flip, "converged"], 0, 3)
+    changed = bench.controller_changes(before=before, after=after)
+    assert list(zip(changed.radius, changed.angle)) == [(2.0, 1.0), (2.0, 3.0)]
+    # (2, 1) fails inside the band: its angle neighbours 0 and 2 converge;
+    # (2, 3) converges, and so do all four neighbours (angle 0 wraps round)
+    assert list(changed.neighbours_differ) == [2, 0]
+    assert list(changed.converged_predictive) == [True, False]
