@@ -8,9 +8,9 @@ The Makefile appends ``NAME SECONDS`` to ``book/_build/timings`` for each step i
 times (install, compile, execute, sphinx, unit-tests, nbval, check-book); this
 prints the latest run of each, and the execution time of each notebook stored in
 the jupyter-cache.  ``--warm`` compiles (or loads from the on-disk cache) the numba
-kernels of the paper's robot before the notebooks start, so the breakdown shows
-compilation apart from execution and parallel notebooks do not compile the same
-kernel twice at once.
+kernels the notebooks use, in two processes, before the notebooks start, so the
+breakdown shows compilation apart from execution and parallel notebooks do not
+compile the same kernel twice at once.
 """
 
 from __future__ import annotations
@@ -22,16 +22,64 @@ from pathlib import Path
 ORDER = ["install", "compile", "execute", "sphinx", "test", "unit-tests", "nbval", "check-book"]
 
 
+#: The kernels the notebooks compile besides the paper's robot, split over the
+#: compile step's two processes: the car at other numbers of harmonics (chapters 2,
+#: 3 and 10; chapter 2 times their adjoint sweep too) and the platforms of chapter 12.
+OTHER_KERNELS = (("car", 1), ("car", 4), ("unicycle", 2)), \
+                (("car", 0), ("car", 3), ("car", 5), ("differential drive", 2))
+
+
 def warm() -> float:
+    """Compile (or load) the book's kernels on both cores; seconds taken.
+
+    This process compiles the paper's robot (2 harmonics, both routes to the
+    Jacobian), the stepper's functions and the first half of
+    :data:`OTHER_KERNELS`; a second process at the same time the other half.
+    Without it two notebooks running at once would compile the same kernel
+    side by side.
+    """
+    import subprocess
     t0 = time.perf_counter()
+    others = subprocess.Popen([sys.executable, __file__, "--warm-others"])
     from mobman import paper
     kin = paper.kinematics("P")
-    kin.jacobian(paper.initial_configuration())
+    p = paper.initial_configuration()
+    kin.jacobian(p)
+    _adjoint(kin, p)
     # the exponential stepper's compiled functions (mobman.frozen), which the
     # notebooks' first flow would otherwise compile inside its cell
     for algorithm in paper.ALGORITHMS:
         paper.run("P", algorithm, method="exponential")
+    _compile(OTHER_KERNELS[0])
+    if others.wait() != 0:
+        raise SystemExit(f"compile: the second compile process failed ({others.returncode})")
     return time.perf_counter() - t0
+
+
+def _adjoint(kin, p):
+    """kin's kernel on the adjoint route too (its first call compiles it)."""
+    from mobman import EndogenousKinematics
+    EndogenousKinematics(kin.robot, kin.q0, harmonics=kin.basis.harmonics,
+                         route="adjoint").jacobian(p)
+
+
+def _compile(kernels) -> None:
+    import numpy as np
+
+    from mobman import EndogenousKinematics, differential_drive, paper, your_robot
+    for name, h in kernels:
+        if name == "car":
+            kin, p = paper.kinematics("P", harmonics=h), paper.initial_configuration(harmonics=h)
+            kin.jacobian(p)
+            if h > 0:
+                _adjoint(kin, p)
+            continue
+        robot = (your_robot.robot("unicycle") if name == "unicycle"
+                 else differential_drive.robot())
+        q0 = np.zeros(robot.platform.n)
+        q0[0] = 1.0
+        kin = EndogenousKinematics(robot, q0, harmonics=h)
+        kin.jacobian(np.full(kin.size, 0.1))
 
 
 def latest(path: Path) -> dict[str, float]:
@@ -57,8 +105,11 @@ def notebook_times(cache_dir: Path) -> list[tuple[str, float | None]]:
 
 
 def main(argv: list[str]) -> int:
+    if argv[1:2] == ["--warm-others"]:
+        _compile(OTHER_KERNELS[1])
+        return 0
     if argv[1:2] == ["--warm"]:
-        print(f"compile: numba kernels of the paper's robot ready in {warm():.1f} s")
+        print(f"compile: the notebooks' numba kernels ready in {warm():.1f} s (2 processes)")
         return 0
     if len(argv) < 2:
         print(__doc__, file=sys.stderr)
@@ -67,7 +118,7 @@ def main(argv: list[str]) -> int:
     if not steps:
         print(f"no timings yet in {argv[1]}: run make book / make test first")
         return 1
-    print("step            seconds (latest run of each; compile = numba kernels of the paper's robot)")
+    print("step            seconds (latest run of each; compile = the notebooks' numba kernels)")
     for name in ORDER + sorted(set(steps) - set(ORDER)):
         if name in steps:
             print(f"  {name:<14}{steps[name]:8.1f}")
