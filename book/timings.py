@@ -24,9 +24,11 @@ ORDER = ["install", "compile", "execute", "sphinx", "test", "unit-tests", "nbval
 
 #: The kernels the notebooks compile besides the paper's robot, split over the
 #: compile step's two processes: the car at other numbers of harmonics (chapters 2,
-#: 3 and 10; chapter 2 times their adjoint sweep too) and the platforms of chapter 12.
-OTHER_KERNELS = (("car", 1), ("car", 4), ("unicycle", 2)), \
-                (("car", 0), ("car", 3), ("car", 5), ("differential drive", 2))
+#: 3 and 10; chapter 2 times their adjoint sweep too) and the platforms of chapter 12
+#: (about 25 s in each process on a first build: this one also compiles the paper's
+#: robot and the stepper's functions).
+OTHER_KERNELS = (("car", 1), ("unicycle", 2)), \
+                (("car", 0), ("car", 3), ("car", 4), ("car", 5), ("differential drive", 2))
 
 
 def warm() -> float:
