@@ -44,10 +44,7 @@ def warm() -> float:
     t0 = time.perf_counter()
     others = subprocess.Popen([sys.executable, __file__, "--warm-others"])
     from mobman import paper
-    kin = paper.kinematics("P")
-    p = paper.initial_configuration()
-    kin.jacobian(p)
-    _adjoint(kin, p)
+    _compile((("car", 2),))
     # the exponential stepper's compiled functions (mobman.frozen), which the
     # notebooks' first flow would otherwise compile inside its cell
     for algorithm in paper.ALGORITHMS:

@@ -363,12 +363,12 @@ def _import_kernel(path, stem):
 def _guard_first_calls(mod):
     """The functions a kernel compiles on their first call (the adjoint
     sweep's, ``_on_first_call`` of the template) load after the import,
-    outside the repair of :func:`_cached_kernel`: an unreadable cache file
-    of theirs is a miss (a warning, the files removed, a recompilation)."""
+    outside the repair of :func:`_cached_kernel`: :func:`guarded_cache`
+    makes an unreadable cache file of theirs a miss (a warning, the files
+    removed, a recompilation)."""
     for value in vars(mod).values():
-        cache = getattr(getattr(value, "dispatcher", None), "_cache", None)
-        if isinstance(cache, _guarded_class()):
-            cache.guard_load = True
+        if hasattr(value, "dispatcher"):
+            guarded_cache(value.dispatcher)
 
 
 def _purge(module, name, key):

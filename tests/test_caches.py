@@ -198,12 +198,15 @@ def prebuilt(shared_folder):
     return prefill
 
 
-def integrate(kern, platform):
+def kernel_arguments(platform):
+    """(c, q0, lam, phi, h) of the car from one start, the paper's p0."""
     kin = EndogenousKinematics(paper.robot(), [3.0, 1.0, 0.5, 0.0])
-    p = paper.initial_configuration()
-    lam = p[:10].reshape(2, 5)
-    q, S = kern.rk4_sensitivities(platform.params, kin.q0, lam, kin._phi,
-                                  kin.T / kin.steps)
+    lam = paper.initial_configuration()[:10].reshape(2, 5)
+    return platform.params, kin.q0, lam, kin._phi, kin.T / kin.steps
+
+
+def integrate(kern, platform):
+    q, S = kern.rk4_sensitivities(*kernel_arguments(platform))
     return np.concatenate([q.ravel(), S.ravel()])
 
 
@@ -213,10 +216,7 @@ def cut(path):
 
 
 def tape_of(kern, platform):
-    kin = EndogenousKinematics(paper.robot(), [3.0, 1.0, 0.5, 0.0])
-    lam = paper.initial_configuration()[:10].reshape(2, 5)
-    q, As, Bts = kern.rk4_tape(platform.params, kin.q0, lam, kin._phi,
-                               kin.T / kin.steps)
+    q, As, Bts = kern.rk4_tape(*kernel_arguments(platform))
     return np.concatenate([q.ravel(), As.ravel(), Bts.ravel()])
 
 

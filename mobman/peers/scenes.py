@@ -47,6 +47,7 @@ from ..scene import Scene, paper_scene
 from . import casadi as _casadi
 from . import ompl as _ompl
 from ._available import missing
+from .grids import _clear, _overlap
 from .least_squares import least_squares_run, motion_clearance
 from .side_by_side import energy_and_length
 
@@ -106,11 +107,6 @@ def _row(start, method, **values):
     row.update(success=False, reached=False)
     row.update(start=start, method=method, **values)
     return row
-
-
-def _clear(clearance):
-    """Collision-free: clearance >= 0 (NaN: a scene without obstacles)."""
-    return bool(np.isnan(clearance) or clearance >= 0.0)
 
 
 def _finish(row):
@@ -422,10 +418,9 @@ def grid_batch(tasks, settings):
         problem = paper.polar_problem(radius, angle)
         q0 = problem.q0
         head = (radius, angle, float(q0[0]), float(q0[1]), method)
-        try:
-            scene.check_start(q0)
-        except ValueError as exc:
-            rows.append((*head, False, float("nan"), False, str(exc)))
+        overlap = _overlap(scene, q0)
+        if overlap is not None:
+            rows.append((*head, False, float("nan"), False, overlap))
             continue
         if method in _IPOPT and method not in solvers:
             solvers.update(_solvers((method,), (), scene, tol))
