@@ -190,7 +190,7 @@ class ThetaFlow:
             raise FlowStop(MAX_EVALUATIONS, f" ({self.max_evaluations} "
                            "Jacobians)")
         ev = self.kin.evaluate(p, derivatives)
-        if not (_finite(ev.y) and (not derivatives or _finite(ev.J))):
+        if not (all_finite(ev.y) and (not derivatives or all_finite(ev.J))):
             self._source(ev)
         return ev
 

@@ -52,26 +52,6 @@ def _qr_dexterity(A):
     return Q, R, abs(d)
 
 
-@_cached
-def _pinv_frozen(J):
-    """(G = J#, M = J G, |det R|) from a QR factorisation of J^T."""
-    Q, R, d = _qr_dexterity(J)
-    r = J.shape[0]
-    if not d >= SINGULAR_THRESHOLD:
-        return J.T.copy(), np.zeros((r, r)), d
-    G = np.linalg.solve(R, np.ascontiguousarray(Q.T)).T.copy()
-    return G, J @ G, d
-
-
-@_cached
-def _extended_frozen(J, J_ext):
-    """(G = J^E#, M = J G, |det R| of the extended Jacobian (19))."""
-    Q, R, d = _qr_dexterity(J_ext)
-    r = J.shape[0]
-    if not d >= SINGULAR_THRESHOLD:
-        return J.T.copy(), np.zeros((r, r)), d
-    G = np.linalg.solve(R, np.ascontiguousarray(Q.T)).T[:, :r].copy()
-    return G, J @ G, d
 
 
 @_cached
@@ -96,11 +76,42 @@ def equal(a, b):
     return True
 
 
+@numba.njit(inline="always")
+def _with_symmetric(G, M, d):
+    """(G, M, (M + M^T) / 2, whether G is finite, d): what :func:`frozen`
+    reads, from one compiled call (elementwise, so the bits of NumPy's
+    0.5 * (M + M.T))."""
+    return G, M, 0.5 * (M + M.T), all_finite(G), d
+
+
+@_cached
+def _pinv_frozen(J):
+    """(G = J#, M = J G, sym(M), G finite, |det R|) from a QR of J^T."""
+    Q, R, d = _qr_dexterity(J)
+    r = J.shape[0]
+    if not d >= SINGULAR_THRESHOLD:
+        return _with_symmetric(J.T.copy(), np.zeros((r, r)), d)
+    G = np.linalg.solve(R, np.ascontiguousarray(Q.T)).T.copy()
+    return _with_symmetric(G, J @ G, d)
+
+
+@_cached
+def _extended_frozen(J, J_ext):
+    """(G = J^E#, M = J G, sym(M), G finite, |det R| of the extended
+    Jacobian (19))."""
+    Q, R, d = _qr_dexterity(J_ext)
+    r = J.shape[0]
+    if not d >= SINGULAR_THRESHOLD:
+        return _with_symmetric(J.T.copy(), np.zeros((r, r)), d)
+    G = np.linalg.solve(R, np.ascontiguousarray(Q.T)).T[:, :r].copy()
+    return _with_symmetric(G, J @ G, d)
+
+
 @_cached
 def _adjoint_frozen(J):
-    """(G = J^T, M = D = J J^T (11))."""
+    """(G = J^T, M = D = J J^T (11), sym(M), G finite, 1)."""
     G = J.T.copy()
-    return G, J @ G
+    return _with_symmetric(G, J @ G, 1.0)
 
 
 def frozen(point):
@@ -117,24 +128,26 @@ def frozen(point):
     gain = point.flow.gain
     kind = type(gain)
     if kind is Pseudoinverse and gain._omega is None:
-        G, M, d = _pinv_frozen(point.J)
+        G, M, sym, finite, d = _pinv_frozen(point.J)
         if not d >= SINGULAR_THRESHOLD:
             raise SingularConfigurationError(d, SINGULAR_THRESHOLD, point.p,
                                              "dexterity matrix (11)")
     elif kind is Adjoint:
-        G, M = _adjoint_frozen(point.J)
+        G, M, sym, finite, _ = _adjoint_frozen(point.J)
     elif kind is ExtendedPseudoinverse and gain._omega is None:
-        G, M, d_ext = _extended_frozen(point.J, point.extended_jacobian())
+        G, M, sym, finite, d_ext = _extended_frozen(point.J,
+                                                    point.extended_jacobian())
         if not d_ext >= SINGULAR_THRESHOLD:
             raise SingularConfigurationError(d_ext, SINGULAR_THRESHOLD,
                                              point.p, "extended dexterity "
                                              "matrix (21)")
     else:
         return None
-    point.flow._check(G, "gain G (the algorithm)")
+    if not finite:
+        point.flow._check(G, "gain G (the algorithm)")   # raises FlowStop
     # numpy's eigh, as the generic path (LAPACK builds differ in the last
     # bits, and M = J J# is nearly I, whose eigenvectors are ill-posed)
-    lam, V = _eigh(0.5 * (M + M.T))
+    lam, V = _eigh(sym)
     ve = V.T @ point.e
     G.flags.writeable = False
     point._G, point._move = G, False

@@ -17,6 +17,7 @@ import pandas as pd
 from . import jacobian as jac
 from .controls import FourierBasis
 from .errors import ModelError, check_positive, check_vector
+from .frozen import all_finite
 from .kernel import rk4_for
 from .model import MobileManipulator
 
@@ -42,11 +43,13 @@ ADJOINT_FROM_COEFFICIENTS = 6
 
 #: The routes to the Jacobian: by size, or one of the two.
 ROUTES = ("auto", "forward", "adjoint")
-#: The route a kinematics takes unless told: still the forward one. The two
-#: agree to rounding (1e-15 relative), but "auto" moves the last bits of
-#: every Jacobian, hence of every run; the committed tables and notebook
-#: outputs are made on the forward route, and "auto" becomes the default
-#: when they are next regenerated as a whole.
+#: The route a kinematics takes unless told: the forward one. The two agree
+#: to rounding (1e-15 relative), so "auto" would move the last bits of every
+#: run, for little: with it one plan of the atlas cost 18.1 J_rk4 against
+#: 18.5 forward (``python -m mobman bench --no-atlas``, 2026-12-15), since
+#: the extended algorithm (24) reads S = dq(T)/dlam, which the adjoint route
+#: gets by a second sweep (:attr:`Evaluation.S`). Ask for ``route="auto"``
+#: for a model with many coefficients and a gain that reads J only.
 DEFAULT_ROUTE = "forward"
 
 
@@ -115,8 +118,9 @@ class Evaluation:
     @property
     def dexterity(self):
         """Dexterity sqrt(det(J J^T)), eq. (12): :func:`mobman.jacobian.dexterity`."""
-        if self._dexterity is None:
-            self._dexterity = jac.dexterity(self._need_J())
+        if self._dexterity is None:   # J is a float64 matrix: the compiled
+            # function of jac.dexterity, without its checks (the same bits)
+            self._dexterity = float(jac.compiled_dexterity(self._need_J()))
         return self._dexterity
 
     @property
@@ -401,7 +405,7 @@ class EndogenousKinematics:
         :attr:`nfev` count the integrations actually done.
         """
         if not (type(p) is np.ndarray and p.dtype == np.float64
-                and p.shape == (self.size,) and np.isfinite(p).all()):
+                and p.shape == (self.size,) and all_finite(p)):
             p = self.check(p)       # the fast path above is check's case
         memo, key = self._memo, self._key(p)
         ev = memo.value

@@ -278,3 +278,23 @@ def test_casadi_atlas_rows_check_with_the_kernel(tmp_path):
         kin = EndogenousKinematics(paper.robot(), [row.x, row.y, 0.0, 0.0])
         err = np.linalg.norm(kin.output(p) - paper.YD)
         assert err == pytest.approx(row.error) and row.converged == (err < paper.TOL)
+
+
+def test_flat_p_columns_round_trip():
+    """p stored as p0 .. p{size-1} comes back as one column: arrays, and
+    None where the method had no coefficients."""
+    import pandas as pd
+
+    from mobman.peers._cache import flat_columns, p_cells, unflatten_p
+    ps, flat, dtypes = flat_columns(["start", "p", "error"], 3, {"start": str})
+    assert ps == ["p0", "p1", "p2"] and flat == ["start", "error", *ps]
+    assert dtypes == {"start": str, "error": float, "p0": float, "p1": float,
+                      "p2": float}
+    rows = [("P", 0.5) + p_cells(np.array([1.0, -2.0, 3.5]), 3),
+            ("Q", 0.1) + p_cells(None, 3)]
+    table = pd.DataFrame(rows, columns=flat)
+    table.attrs["tol"] = 0.01
+    back = unflatten_p(table, ps)
+    assert list(back.columns) == ["start", "error", "p"]
+    assert back.p[0].tolist() == [1.0, -2.0, 3.5] and back.p[1] is None
+    assert back.attrs == {"tol": 0.01}

@@ -73,7 +73,7 @@ def test_frozen_flow_is_the_gains(gain):
 def test_singular_jacobian_is_refused_on_the_compiled_path():
     J = np.zeros((3, 13))
     J[0, 0] = J[1, 1] = 1.0                  # rank 2
-    assert _pinv_frozen(J)[2] < SINGULAR_THRESHOLD
+    assert _pinv_frozen(J)[-1] < SINGULAR_THRESHOLD
 
     class Rank2(ThetaFlow):
         def _integrate(self, p, derivatives):
@@ -218,3 +218,21 @@ def test_controller_changes_marks_starts_on_the_edge_of_a_band():
     # (2, 3) converges, and so do all four neighbours (angle 0 wraps round)
     assert list(changed.neighbours_differ) == [2, 0]
     assert list(changed.converged_predictive) == [True, False]
+
+
+def test_compiled_frozen_gives_numpys_symmetric_part_and_the_finite_flag():
+    """One compiled call returns sym(M) with NumPy's bits of 0.5 (M + M^T),
+    and whether G is finite (the flow's check, without a second call)."""
+    from mobman.frozen import _adjoint_frozen, _extended_frozen
+    kin = paper.kinematics("P")
+    pt = ThetaFlow(kin, paper.problem("P").yd, Pseudoinverse(), 1.0, 100).at(P0)
+    J = np.array(pt.J)
+    for out in (_pinv_frozen(J), _adjoint_frozen(J),
+                _extended_frozen(J, np.array(pt.extended_jacobian()))):
+        G, M, sym, finite, _ = out
+        assert np.array_equal(sym, 0.5 * (M + M.T)) and finite is True
+    bad = J.copy()
+    bad[0, 0] = np.inf
+    assert _adjoint_frozen(bad)[3] is False
+    G, M, sym, finite, d = _pinv_frozen(np.zeros((3, 13)))   # singular
+    assert d < SINGULAR_THRESHOLD and finite is True and not sym.any()

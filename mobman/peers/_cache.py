@@ -10,9 +10,39 @@ the CSV and its JSON written as one pair under a folder lock, every cell
 
 import concurrent.futures as cf
 
+import numpy as np
+
 from ..tables import run_cached
 
-__all__ = ["run_cached", "SerialExecutor"]
+__all__ = ["run_cached", "SerialExecutor", "flat_columns", "p_cells",
+           "unflatten_p"]
+
+
+def flat_columns(columns, size, dtypes):
+    """(p columns, flat columns, their dtypes) of a table whose column
+    ``p`` (a coefficient vector of `size`) is stored as p0 .. p{size-1}.
+
+    `columns` are the table's columns (``p`` among them); `dtypes` those
+    of its columns that are not float.
+    """
+    ps = [f"p{i}" for i in range(size)]
+    flat = [c for c in columns if c != "p"] + ps
+    return ps, flat, {**{c: float for c in flat}, **dtypes}
+
+
+def p_cells(p, size):
+    """The cells p0 .. p{size-1} of a row: p as floats, NaN for None."""
+    return tuple(map(float, p if p is not None else np.full(size, np.nan)))
+
+
+def unflatten_p(flat, p_columns):
+    """The table `flat` with its p columns back in one column ``p`` (an
+    array per row, None where every cell is NaN); its attrs kept."""
+    ps = flat[p_columns].to_numpy()
+    table = flat.drop(columns=p_columns)
+    table["p"] = [None if np.isnan(p).all() else p for p in ps]
+    table.attrs.update(flat.attrs)
+    return table
 
 
 class SerialExecutor(cf.Executor):

@@ -47,6 +47,7 @@ from ..scene import Scene, paper_scene
 from . import casadi as _casadi
 from . import ompl as _ompl
 from ._available import missing
+from ._cache import flat_columns, p_cells, unflatten_p
 from .grids import _clear, _overlap
 from .least_squares import least_squares_run, motion_clearance
 from .side_by_side import energy_and_length
@@ -100,6 +101,21 @@ def _check_starts(starts, scene):
         except ValueError as exc:
             raise ValueError(f"starts[{s!r}]: {exc}") from None
     return starts
+
+
+def _check_arguments(tol, budget, seed, methods, stepper=None, weight=None):
+    """The options that compare, compare_cached and grid share, checked:
+    (tol, budget, seed, methods, weight); `stepper` and `weight` when
+    given (weight None stays None)."""
+    tol = check_positive(tol, "tol")
+    budget = check_positive(budget, "budget")
+    seed = check_positive(seed, "seed", strict=False, integer=True)
+    methods = check_names(methods, "methods", METHODS, "method", empty=False)
+    if stepper is not None:
+        check_choice(stepper, "stepper", STEPPERS)
+    if weight is not None:
+        weight = check_positive(weight, "weight")
+    return tol, budget, seed, methods, weight
 
 
 def _row(start, method, **values):
@@ -196,12 +212,8 @@ def compare(scene=None, starts=("P", "Q", "R"), tol=paper.TOL,
     """
     scene = _check_scene(scene)
     starts = _check_starts(starts, scene)
-    tol = check_positive(tol, "tol")
-    budget = check_positive(budget, "budget")
-    seed = check_positive(seed, "seed", strict=False, integer=True)
-    methods = check_names(methods, "methods", METHODS, "method", empty=False)
-    check_choice(stepper, "stepper", STEPPERS)
-    weight = check_positive(weight, "weight")
+    tol, budget, seed, methods, weight = _check_arguments(
+        tol, budget, seed, methods, stepper, weight)
     options = {**plan_options, "method": stepper, "tol": tol}
     absent = {m: missing("casadi") for m in methods if m in _IPOPT}
     absent.update({m: missing("ompl") for m in methods if m in _OMPL})
@@ -315,12 +327,9 @@ def summary(table):
 
 def _flat_columns(size):
     """(p columns, flat columns, their dtypes) for coefficients of `size`."""
-    ps = [f"p{i}" for i in range(size)]
-    flat = [c for c in COLUMNS if c != "p"] + ps
-    dtypes = {**{c: float for c in flat}, "start": str, "method": str,
-              "success": bool, "reached": bool, "closest": str,
-              "message": str}
-    return ps, flat, dtypes
+    return flat_columns(COLUMNS, size, {
+        "start": str, "method": str, "success": bool, "reached": bool,
+        "closest": str, "message": str})
 
 
 def compare_batch(tasks, settings):
@@ -347,8 +356,7 @@ def compare_batch(tasks, settings):
             v = getattr(r, c)
             cells.append(("" if dtypes[c] is str else np.nan) if v is None
                          else v)
-        p = r.p if r.p is not None else np.full(size, np.nan)
-        rows.append(tuple(cells) + tuple(map(float, p)))
+        rows.append(tuple(cells) + p_cells(r.p, size))
     return rows
 
 
@@ -370,12 +378,8 @@ def compare_cached(scene=None, starts=("P", "Q", "R"), tol=paper.TOL,
 
     scene = _check_scene(scene)
     starts = _check_starts(starts, scene)
-    tol = check_positive(tol, "tol")
-    budget = check_positive(budget, "budget")
-    seed = check_positive(seed, "seed", strict=False, integer=True)
-    methods = check_names(methods, "methods", METHODS, "method", empty=False)
-    check_choice(stepper, "stepper", STEPPERS)
-    weight = check_positive(weight, "weight")
+    tol, budget, seed, methods, weight = _check_arguments(
+        tol, budget, seed, methods, stepper, weight)
     check_executor(executor)
     tasks = [(s, m) for s in starts for m in methods]
     p_columns, columns, dtypes = _flat_columns(paper.problem(starts[0]).size)
@@ -386,11 +390,7 @@ def compare_cached(scene=None, starts=("P", "Q", "R"), tol=paper.TOL,
                       columns, dtypes, name="peers-scene",
                       executor=executor or SerialExecutor(),
                       progress=progress, cache_dir=cache_dir)
-    ps = flat[p_columns].to_numpy()
-    table = flat.drop(columns=p_columns)
-    table["p"] = [None if np.isnan(p).all() else p for p in ps]
-    table.attrs.update(flat.attrs)
-    return table
+    return unflatten_p(flat, p_columns)
 
 
 # --- over a grid of starts ---------------------------------------------------
@@ -466,14 +466,12 @@ def grid(radii, angles, methods=GRID_METHODS, scene=None, tol=paper.TOL,
     for name, v in (("radii", radii), ("angles", angles)):
         if not v.size:
             raise ValueError(f"{name} must not be empty")
-    methods = check_names(methods, "methods", METHODS, "method", empty=False)
+    tol, budget, seed, methods, _ = _check_arguments(tol, budget, seed,
+                                                     methods)
     flows = [m for m in methods if m in _FLOWS]
     if flows:
         raise ValueError(f"methods must not name the flows ({flows}): "
                          "mobman.obstacles_report.scene_atlas maps them")
-    tol = check_positive(tol, "tol")
-    budget = check_positive(budget, "budget")
-    seed = check_positive(seed, "seed", strict=False, integer=True)
     check_executor(executor)
     tasks = [(float(r), float(a), m) for m in methods for a in angles
              for r in radii]

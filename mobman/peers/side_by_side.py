@@ -23,6 +23,7 @@ from ..problem import Problem
 from . import casadi as _casadi
 from . import ompl as _ompl
 from ._available import INSTALL, missing
+from ._cache import flat_columns, p_cells, unflatten_p
 from .least_squares import PEERS, least_squares_run
 
 __all__ = ["CASADI", "CASADI_CALLBACK", "OMPL", "COLUMNS", "compare", "summary",
@@ -341,11 +342,8 @@ def summary(table):
 
 def _flat_columns(size):
     """(p columns, flat columns, their dtypes) for coefficients of `size`."""
-    ps = [f"p{i}" for i in range(size)]
-    flat = [c for c in COLUMNS if c != "p"] + ps
-    dtypes = {**{c: float for c in flat}, "start": str, "method": str,
-              "converged": bool, "message": str}
-    return ps, flat, dtypes
+    return flat_columns(COLUMNS, size, {"start": str, "method": str,
+                                        "converged": bool, "message": str})
 
 
 def compare_batch(tasks, settings):
@@ -376,10 +374,9 @@ def compare_batch(tasks, settings):
             rows.append((start, method, False, reason)
                         + (np.nan,) * (len(flat) - 4))
             continue
-        p = r.p if r.p is not None else np.full(size, np.nan)
         rows.append(tuple(np.nan if v is None else v
                           for v in (getattr(r, c) for c in flat[:-size]))
-                    + tuple(map(float, p)))
+                    + p_cells(r.p, size))
     return rows
 
 
@@ -409,11 +406,7 @@ def compare_cached(starts=tuple(paper.START_POINTS), tol=paper.TOL,
                       name="peers-compare",
                       executor=executor or SerialExecutor(),
                       progress=progress, cache_dir=cache_dir)
-    ps = flat[p_columns].to_numpy()
-    table = flat.drop(columns=p_columns)
-    table["p"] = [None if np.isnan(p).all() else p for p in ps]
-    table.attrs.update(flat.attrs)
-    return table
+    return unflatten_p(flat, p_columns)
 
 
 def motions(start="P", table=None, budget=_ompl.BUDGET, seed=_ompl.SEED,
