@@ -909,6 +909,88 @@ def jacobian_routes(harmonics=range(1, 17), repeat=41, number=20, points=8,
 __all__ += ["jacobian_routes"]
 
 
+# --- the recorded route timings of notebook 02 -------------------------------
+
+#: Harmonics and timing rounds of the recorded route timings (notebook 02):
+#: one kernel per number of harmonics is compiled, about 9 s each (both
+#: routes), so a book build reads the record instead of timing them.
+RECORD_HARMONICS = tuple(range(1, 17))
+RECORD_OPTIONS = {"repeat": 21, "number": 20, "points": 8, "dense": False}
+#: The record's file stem (CSV table and JSON of how it was made).
+RECORD_NAME = "jacobian-routes"
+
+
+def _panda_robot():
+    from . import model, robots
+    return model.MobileManipulator(model.kinematic_car(), robots.panda())
+
+
+def record_routes(folder, harmonics=RECORD_HARMONICS, panda=True):
+    """Time both routes over `harmonics` and write the record to `folder`.
+
+    :func:`jacobian_routes` (options :data:`RECORD_OPTIONS`) on the paper's
+    car with the RTR arm and, with `panda`, on the car with the 7-joint
+    Panda arm (URDF), one after the other in this process; written as
+    ``jacobian-routes.csv`` (both tables, one row per robot and harmonics)
+    and ``jacobian-routes.json`` (the crossover, the options, the command
+    and :func:`mobman.provenance.build_record`: commit, date, CPU, BLAS).
+    ``python -m mobman bench --record-routes FOLDER`` calls it; notebook 02
+    reads it with :func:`recorded_routes`. Returns the table.
+    """
+    import json
+    from pathlib import Path
+
+    import pandas as pd
+
+    from .provenance import build_record
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    harmonics = tuple(int(h) for h in harmonics)
+    if not harmonics:
+        raise ValueError("harmonics must not be empty")
+    car = jacobian_routes(harmonics, **RECORD_OPTIONS)
+    parts = [car]
+    if panda:
+        parts.append(jacobian_routes(harmonics, robot=_panda_robot(),
+                                     **RECORD_OPTIONS))
+    table = pd.concat(parts, ignore_index=True).drop(
+        columns=["dense_adjoint_us", "dense_adjoint_over_kin_jacobian"])
+    meta = {"crossover": car.attrs["crossover"],
+            "crossover_coefficients": car.attrs["crossover_coefficients"],
+            "harmonics": list(harmonics), "options": RECORD_OPTIONS,
+            "command": f"python -m mobman bench --record-routes {folder}",
+            "provenance": build_record()}
+    (folder / f"{RECORD_NAME}.csv").write_text(table.to_csv(index=False))
+    (folder / f"{RECORD_NAME}.json").write_text(
+        json.dumps(meta, indent=1, sort_keys=True) + "\n")
+    table.attrs.update(meta)
+    return table
+
+
+def recorded_routes(folder):
+    """The record of :func:`record_routes` in `folder`: the table, with the
+    JSON's entries in ``attrs`` (``crossover_coefficients``, ``command``,
+    ``provenance`` ...). A missing file is a FileNotFoundError naming the
+    command that writes it."""
+    import json
+    from pathlib import Path
+
+    import pandas as pd
+    folder = Path(folder)
+    csv, meta = (folder / f"{RECORD_NAME}{ext}" for ext in (".csv", ".json"))
+    for path in (csv, meta):
+        if not path.is_file():
+            raise FileNotFoundError(
+                f"no route record at {path}: write it with python -m mobman "
+                f"bench --record-routes {folder}")
+    table = pd.read_csv(csv)
+    table.attrs.update(json.loads(meta.read_text()))
+    return table
+
+
+__all__ += ["record_routes", "recorded_routes", "RECORD_HARMONICS"]
+
+
 # --- the obstacle cost's gradient (issue 17, item 7) -------------------------
 
 def obstacle_gradient_cost(repeat=21, number=20, points=8, scene=None,

@@ -160,6 +160,10 @@ def _parser():
     bench.add_argument("--scaling", type=int, nargs="?", const=100, metavar="SIDE",
                        help="print instead how a Jacobian, a plan and an atlas scale "
                        "with harmonics, starts (up to SIDE^2, default 100^2) and workers")
+    bench.add_argument("--record-routes", metavar="FOLDER",
+                       help="time both routes to the Jacobian over 1-16 harmonics (the "
+                       "car with the RTR and the Panda arm) and write the record that "
+                       "notebook 02 reads (notebooks/data; some minutes)")
     run = sub.add_parser("run", help="one paper run; prints its outcome "
                          "(exit status 1 if it does not converge)",
                          description="One run of the paper's set-up. Exit "
@@ -220,6 +224,17 @@ def _command(args):
         for name in ("repeat", "number"):
             if getattr(args, name) < 1:
                 raise ValueError(f"--{name} must be >= 1")
+        if args.record_routes is not None:
+            from .bench import record_routes
+            out = check_out(args.record_routes)   # before timing
+            _checkpoint()
+            table = record_routes(out)
+            cols = ["robot", "harmonics", "coordinates", "kin_jacobian_us",
+                    "kin_adjoint_us", "kin_adjoint_over_kin_jacobian"]
+            print(table[cols].round(2).to_string(index=False))
+            print(f"crossover: {table.attrs['crossover_coefficients']} coefficients; "
+                  f"wrote {out}/jacobian-routes.csv and .json")
+            return 0
         if args.scaling is not None:
             from .bench import scaling_report
             print(scaling_report(args.scaling))
