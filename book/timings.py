@@ -23,12 +23,15 @@ ORDER = ["install", "compile", "execute", "sphinx", "test", "unit-tests", "nbval
 
 
 #: The kernels the notebooks compile besides the paper's robot, split over the
-#: compile step's two processes: the car at other numbers of harmonics (chapters 2,
-#: 3 and 10; chapter 2 times their adjoint sweep too) and the platforms of chapter 12
-#: (about 25 s in each process on a first build: this one also compiles the paper's
-#: robot and the stepper's functions).
-OTHER_KERNELS = (("car", 1), ("unicycle", 2)), \
-                (("car", 0), ("car", 3), ("car", 4), ("car", 5), ("differential drive", 2))
+#: compile step's two processes: the car at other numbers of harmonics (chapters 3
+#: and 10, the forward route only: chapter 2 reads its timings of other sizes from a
+#: record) and the platforms of chapter 12 (this process also compiles the paper's
+#: robot on both routes and the stepper's functions).
+OTHER_KERNELS = (("car", 1), ("car", 3)), \
+                (("car", 0), ("car", 4), ("car", 5), ("unicycle", 2), ("differential drive", 2))
+#: The paper's number of harmonics: its kernel is compiled on both routes (chapter 2
+#: times them at the paper's size).
+PAPER_HARMONICS = 2
 
 
 def warm() -> float:
@@ -44,7 +47,7 @@ def warm() -> float:
     t0 = time.perf_counter()
     others = subprocess.Popen([sys.executable, __file__, "--warm-others"])
     from mobman import paper
-    _compile((("car", 2),))
+    _compile((("car", PAPER_HARMONICS),))
     # the exponential stepper's compiled functions (mobman.frozen), which the
     # notebooks' first flow would otherwise compile inside its cell
     for algorithm in paper.ALGORITHMS:
@@ -70,7 +73,7 @@ def _compile(kernels) -> None:
         if name == "car":
             kin, p = paper.kinematics("P", harmonics=h), paper.initial_configuration(harmonics=h)
             kin.jacobian(p)
-            if h > 0:
+            if h == PAPER_HARMONICS:
                 _adjoint(kin, p)
             continue
         robot = (your_robot.robot("unicycle") if name == "unicycle"

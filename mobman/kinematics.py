@@ -30,16 +30,16 @@ __all__ = ["EndogenousKinematics", "Evaluation", "DEFAULT_STEPS",
 DEFAULT_STEPS = 200
 
 #: Control coefficients m nb from which on :meth:`EndogenousKinematics.jacobian`
-#: takes the adjoint route (the backward sweep ``rk4_sparse_costates``)
-#: instead of the forward sensitivities (5). Measured on the paper's car with
-#: the RTR arm (r = 3) by ``python -c "from mobman import bench;
-#: print(bench.jacobian_routes(range(0, 5), repeat=41))"`` (the attrs'
-#: ``crossover_coefficients``): on a 2-core machine, ``kin.jacobian`` on the
-#: adjoint route over the forward one was 1.25 at 0 harmonics (2
-#: coefficients), 0.93 at 1 (6), 0.77 at 2 (10, the paper's 13 coordinates),
-#: 0.57 at 4 (18): the sweep's cost hardly grows with m nb, the forward
-#: route's grows with n m nb.
-ADJOINT_FROM_COEFFICIENTS = 6
+#: takes the adjoint route with ``route="auto"`` (the backward sweep
+#: ``rk4_sparse_costates``) instead of the forward sensitivities (5): the
+#: crossover of the committed record ``notebooks/data/jacobian-routes``
+#: (``python -m mobman bench --record-routes notebooks/data``, 1-16 harmonics
+#: on the car with the RTR arm; ``tests/test_adjoint.py`` holds the two
+#: equal). There ``kin.jacobian`` on the adjoint route over the forward one
+#: was about 1.0 at 1 harmonic (6 coefficients; 0.93-1.01 between records),
+#: 0.77 at 2 (10, the paper's 13 coordinates), 0.57 at 4 and 0.41 at 16: the
+#: sweep's cost hardly grows with m nb, the forward route's grows with n m nb.
+ADJOINT_FROM_COEFFICIENTS = 10
 
 #: The routes to the Jacobian: by size, or one of the two.
 ROUTES = ("auto", "forward", "adjoint")

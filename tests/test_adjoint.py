@@ -8,6 +8,7 @@ every node and to central differences.
 """
 
 import types
+from pathlib import Path
 
 import numba
 import numpy as np
@@ -421,3 +422,37 @@ def test_jacobian_routes_figure_draws_both_routes():
         figures.jacobian_routes_figure(table.drop(columns="kin_adjoint_us"))
     with pytest.raises(ValueError, match="extra must be"):
         figures.jacobian_routes_figure(table, extra.iloc[:0])
+
+
+# --- the recorded route timings (notebook 02) ---------------------------------
+
+RECORD = Path(__file__).resolve().parent.parent / "notebooks" / "data"
+
+
+def test_the_crossover_constant_is_the_recorded_one():
+    """ADJOINT_FROM_COEFFICIENTS is the crossover of the committed record
+    (measured, not guessed); the record covers 1-16 harmonics on both
+    robots, and both routes agree to 1e-12 everywhere in it."""
+    from mobman import bench
+    record = bench.recorded_routes(RECORD)
+    assert record.attrs["crossover_coefficients"] == ADJOINT_FROM_COEFFICIENTS
+    assert record.attrs["harmonics"] == list(bench.RECORD_HARMONICS)
+    assert record.groupby("robot").harmonics.apply(list).map(
+        lambda h: h == list(bench.RECORD_HARMONICS)).all()
+    assert record.robot.nunique() == 2 and (record.deviation < 1e-12).all()
+    assert record.attrs["provenance"]["commit"] and record.attrs["command"]
+
+
+def test_record_routes_writes_what_recorded_routes_reads(tmp_path):
+    from mobman import bench
+    table = bench.record_routes(tmp_path / "rec", harmonics=(2,), panda=False)
+    back = bench.recorded_routes(tmp_path / "rec")
+    cols = ["robot", "harmonics", "coordinates", "kin_jacobian_us", "deviation"]
+    assert back[cols].equals(table[cols]) and len(back) == 1
+    assert back.attrs["crossover"] == table.attrs["crossover"]
+    assert back.attrs["options"] == bench.RECORD_OPTIONS
+    assert back.attrs["provenance"]["packages"]["numba"] == numba.__version__
+    with pytest.raises(FileNotFoundError, match="--record-routes"):
+        bench.recorded_routes(tmp_path / "none")
+    with pytest.raises(ValueError, match="harmonics must not be empty"):
+        bench.record_routes(tmp_path / "rec2", harmonics=())

@@ -228,3 +228,12 @@ def test_sigint_after_the_output_exits_2_without_a_traceback():
     assert stdout.startswith("P pinv: converged")
     assert status == 2, stderr
     assert stderr.strip().splitlines() == ["python -m mobman: error: interrupted"]
+
+
+def test_record_routes_refuses_a_file_for_its_folder(tmp_path):
+    path = tmp_path / "a-file"
+    path.write_text("")
+    res = mobman("bench", "--record-routes", str(path))
+    assert res.returncode == 2 and res.stdout == ""
+    assert res.stderr.strip() == (f"python -m mobman: error: --out {path} is "
+                                  "not a folder")
