@@ -36,10 +36,11 @@ DEFAULT_STEPS = 200
 #: (``python -m mobman bench --record-routes notebooks/data``, 1-16 harmonics
 #: on the car with the RTR arm; ``tests/test_adjoint.py`` holds the two
 #: equal). There ``kin.jacobian`` on the adjoint route over the forward one
-#: was about 1.0 at 1 harmonic (6 coefficients; 0.93-1.01 between records),
-#: 0.77 at 2 (10, the paper's 13 coordinates), 0.57 at 4 and 0.41 at 16: the
-#: sweep's cost hardly grows with m nb, the forward route's grows with n m nb.
-ADJOINT_FROM_COEFFICIENTS = 10
+#: was 0.94 at 1 harmonic (6 coefficients; the ratio is near 1 there, and one
+#: earlier record had 1.01), 0.78 at 2 (10, the paper's 13 coordinates), 0.56
+#: at 4 and 0.41 at 16: the sweep's cost hardly grows with m nb, the forward
+#: route's grows with n m nb.
+ADJOINT_FROM_COEFFICIENTS = 6
 
 #: The routes to the Jacobian: by size, or one of the two.
 ROUTES = ("auto", "forward", "adjoint")
