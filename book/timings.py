@@ -23,10 +23,11 @@ ORDER = ["install", "compile", "execute", "sphinx", "test", "unit-tests", "nbval
 
 
 #: The kernels the notebooks compile besides the paper's robot, split over the
-#: compile step's two processes: the car at other numbers of harmonics (chapters 3
-#: and 10, the forward route only: chapter 2 reads its timings of other sizes from a
-#: record) and the platforms of chapter 12 (this process also compiles the paper's
-#: robot on both routes and the stepper's functions).
+#: compile step's two processes (this one first compiles the paper's robot on both
+#: routes and the stepper's functions, the other one starts with OTHER_KERNELS[1]):
+#: the car at other numbers of harmonics (chapters 3 and 10, the forward route only:
+#: chapter 2 reads its timings of other sizes from a record) and the platforms of
+#: chapter 12.
 OTHER_KERNELS = (("car", 1), ("car", 3)), \
                 (("car", 0), ("car", 4), ("car", 5), ("unicycle", 2), ("differential drive", 2))
 #: The paper's number of harmonics: its kernel is compiled on both routes (chapter 2

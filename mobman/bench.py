@@ -913,8 +913,10 @@ __all__ += ["jacobian_routes"]
 
 #: Harmonics and timing rounds of the recorded route timings (notebook 02):
 #: one kernel per number of harmonics is compiled, about 9 s each (both
-#: routes), so a book build reads the record instead of timing them.
-RECORD_HARMONICS = tuple(range(1, 17))
+#: routes), so a book build reads the record instead of timing them. From 0
+#: harmonics (2 coefficients), so that the record bounds the crossover from
+#: below as well.
+RECORD_HARMONICS = tuple(range(0, 17))
 RECORD_OPTIONS = {"repeat": 21, "number": 20, "points": 8, "dense": False}
 #: The record's file stem (CSV table and JSON of how it was made).
 RECORD_NAME = "jacobian-routes"
@@ -925,29 +927,32 @@ def _panda_robot():
     return model.MobileManipulator(model.kinematic_car(), robots.panda())
 
 
-def record_routes(folder, harmonics=RECORD_HARMONICS, panda=True):
+def record_routes(folder, harmonics=RECORD_HARMONICS, panda=True,
+                  command=None):
     """Time both routes over `harmonics` and write the record to `folder`.
 
     :func:`jacobian_routes` (options :data:`RECORD_OPTIONS`) on the paper's
     car with the RTR arm and, with `panda`, on the car with the 7-joint
     Panda arm (URDF), one after the other in this process; written as
     ``jacobian-routes.csv`` (both tables, one row per robot and harmonics)
-    and ``jacobian-routes.json`` (the crossover, the options, the command
-    and :func:`mobman.provenance.build_record`: commit, date, CPU, BLAS).
-    ``python -m mobman bench --record-routes FOLDER`` calls it; notebook 02
-    reads it with :func:`recorded_routes`. Returns the table.
+    and ``jacobian-routes.json`` (the crossover, the options, `command`,
+    the call that made it, and :func:`mobman.provenance.build_record`:
+    commit, date, CPU, BLAS; the lock by its hash, not its path), each
+    written atomically. ``python -m mobman bench --record-routes FOLDER``
+    calls it; notebook 02 reads it with :func:`recorded_routes`. Returns
+    the table.
     """
     import json
     from pathlib import Path
 
     import pandas as pd
 
+    from .io import write_bytes
     from .provenance import build_record
-    folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
     harmonics = tuple(int(h) for h in harmonics)
     if not harmonics:
         raise ValueError("harmonics must not be empty")
+    folder = Path(folder)
     car = jacobian_routes(harmonics, **RECORD_OPTIONS)
     parts = [car]
     if panda:
@@ -955,14 +960,18 @@ def record_routes(folder, harmonics=RECORD_HARMONICS, panda=True):
                                      **RECORD_OPTIONS))
     table = pd.concat(parts, ignore_index=True).drop(
         columns=["dense_adjoint_us", "dense_adjoint_over_kin_jacobian"])
+    provenance = build_record()
+    provenance.pop("lock", None)      # a path of this machine
     meta = {"crossover": car.attrs["crossover"],
             "crossover_coefficients": car.attrs["crossover_coefficients"],
             "harmonics": list(harmonics), "options": RECORD_OPTIONS,
-            "command": f"python -m mobman bench --record-routes {folder}",
-            "provenance": build_record()}
-    (folder / f"{RECORD_NAME}.csv").write_text(table.to_csv(index=False))
-    (folder / f"{RECORD_NAME}.json").write_text(
-        json.dumps(meta, indent=1, sort_keys=True) + "\n")
+            "command": command or (f"mobman.bench.record_routes("
+                                   f"{str(folder)!r}, harmonics="
+                                   f"{list(harmonics)}, panda={panda})"),
+            "provenance": provenance}
+    write_bytes(folder / f"{RECORD_NAME}.csv", table.to_csv(index=False))
+    write_bytes(folder / f"{RECORD_NAME}.json",
+                json.dumps(meta, indent=1, sort_keys=True) + "\n")
     table.attrs.update(meta)
     return table
 

@@ -157,13 +157,16 @@ def _parser():
                        help="Jacobians per round (default: 2000)")
     bench.add_argument("--no-atlas", action="store_true",
                        help="skip the 50 x 50 atlas (about 25 s on two cores)")
-    bench.add_argument("--scaling", type=int, nargs="?", const=100, metavar="SIDE",
-                       help="print instead how a Jacobian, a plan and an atlas scale "
-                       "with harmonics, starts (up to SIDE^2, default 100^2) and workers")
-    bench.add_argument("--record-routes", metavar="FOLDER",
-                       help="time both routes to the Jacobian over 1-16 harmonics (the "
-                       "car with the RTR and the Panda arm) and write the record that "
-                       "notebook 02 reads (notebooks/data; some minutes)")
+    instead = bench.add_mutually_exclusive_group()
+    instead.add_argument("--scaling", type=int, nargs="?", const=100, metavar="SIDE",
+                         help="print instead how a Jacobian, a plan and an atlas scale "
+                         "with harmonics, starts (up to SIDE^2, default 100^2) and workers")
+    instead.add_argument("--record-routes", metavar="FOLDER",
+                         help="time instead both routes to the Jacobian over 0-16 harmonics "
+                         "(the car with the RTR and the Panda arm; its own rounds, "
+                         "mobman.bench.RECORD_OPTIONS) and write the record that notebook 02 "
+                         "reads (notebooks/data; seconds with the kernels compiled, some "
+                         "minutes without)")
     run = sub.add_parser("run", help="one paper run; prints its outcome "
                          "(exit status 1 if it does not converge)",
                          description="One run of the paper's set-up. Exit "
@@ -174,19 +177,20 @@ def _parser():
     return parser
 
 
-def check_out(out):
-    """Make sure `out` is (or can become) a writable folder, or ValueError.
+def check_out(out, option="--out"):
+    """Make sure `out` is (or can become) a writable folder, or ValueError
+    naming the `option` it came from.
 
     Also removes temporary files that killed earlier runs left there.
     """
     from .io import check_writable
     out = Path(out)
     if out.exists() and not out.is_dir():
-        raise ValueError(f"--out {out} is not a folder")
+        raise ValueError(f"{option} {out} is not a folder")
     try:
         check_writable(out)
     except OSError as exc:
-        raise ValueError(f"--out {out} is not a writable folder "
+        raise ValueError(f"{option} {out} is not a writable folder "
                          f"({exc.strerror or exc})") from None
     return out
 
@@ -226,14 +230,18 @@ def _command(args):
                 raise ValueError(f"--{name} must be >= 1")
         if args.record_routes is not None:
             from .bench import record_routes
-            out = check_out(args.record_routes)   # before timing
+            out = check_out(args.record_routes, "--record-routes")   # before timing
             _checkpoint()
-            table = record_routes(out)
+            table = record_routes(out, command="python -m mobman bench "
+                                  f"--record-routes {args.record_routes}")
             cols = ["robot", "harmonics", "coordinates", "kin_jacobian_us",
                     "kin_adjoint_us", "kin_adjoint_over_kin_jacobian"]
             print(table[cols].round(2).to_string(index=False))
-            print(f"crossover: {table.attrs['crossover_coefficients']} coefficients; "
-                  f"wrote {out}/jacobian-routes.csv and .json")
+            n = table.attrs["crossover_coefficients"]
+            print(f"crossover: the adjoint route faster from {n} coefficients on" if n
+                  else "crossover: none (the adjoint route was not faster up to the "
+                  "largest size)")
+            print(f"wrote {out / 'jacobian-routes.csv'} and {out / 'jacobian-routes.json'}")
             return 0
         if args.scaling is not None:
             from .bench import scaling_report

@@ -52,8 +52,6 @@ def _qr_dexterity(A):
     return Q, R, abs(d)
 
 
-
-
 @_cached
 def all_finite(a):
     """Whether every entry of `a` is finite (np.isfinite(a).all()), compiled."""

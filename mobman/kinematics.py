@@ -47,10 +47,11 @@ ROUTES = ("auto", "forward", "adjoint")
 #: The route a kinematics takes unless told: the forward one. The two agree
 #: to rounding (1e-15 relative), so "auto" would move the last bits of every
 #: run, for little: with it one plan of the atlas cost 18.1 J_rk4 against
-#: 18.5 forward (``python -m mobman bench --no-atlas``, 2026-12-15), since
-#: the extended algorithm (24) reads S = dq(T)/dlam, which the adjoint route
-#: gets by a second sweep (:attr:`Evaluation.S`). Ask for ``route="auto"``
-#: for a model with many coefficients and a gain that reads J only.
+#: 18.5 forward (``python -m mobman bench --no-atlas`` with this constant set
+#: to "auto", 2026-12-15), since the extended algorithm (24) also needs C_b S,
+#: which the adjoint route gets by a second sweep with the weight C_b
+#: (:meth:`Evaluation.extended_jacobian`). Ask for ``route="auto"`` for a
+#: model with many coefficients and a gain that reads J only.
 DEFAULT_ROUTE = "forward"
 
 

@@ -235,5 +235,8 @@ def test_record_routes_refuses_a_file_for_its_folder(tmp_path):
     path.write_text("")
     res = mobman("bench", "--record-routes", str(path))
     assert res.returncode == 2 and res.stdout == ""
-    assert res.stderr.strip() == (f"python -m mobman: error: --out {path} is "
-                                  "not a folder")
+    assert res.stderr.strip() == (f"python -m mobman: error: --record-routes "
+                                  f"{path} is not a folder")
+    res = mobman("bench", "--scaling", "10", "--record-routes", str(tmp_path))
+    assert res.returncode == 2 and "not allowed with argument" in res.stderr
+    assert not (tmp_path / "jacobian-routes.csv").exists()

@@ -245,7 +245,9 @@ def test_least_squares_crosses_the_obstacle_on_its_way(start, obstacle):
     ({"budget": -1.0}, "budget"),
     ({"seed": 1.5}, "seed"),
     ({"stepper": "leapfrog"}, "stepper"),
+    ({"stepper": None}, "stepper"),
     ({"weight": float("nan")}, "weight"),
+    ({"weight": None}, "weight"),
 ])
 @pytest.mark.parametrize("fn", [scenes.compare, scenes.compare_cached])
 def test_compare_refuses_bad_input(fn, kwargs, match):

@@ -236,3 +236,21 @@ def test_compiled_frozen_gives_numpys_symmetric_part_and_the_finite_flag():
     assert _adjoint_frozen(bad)[3] is False
     G, M, sym, finite, d = _pinv_frozen(np.zeros((3, 13)))   # singular
     assert d < SINGULAR_THRESHOLD and finite is True and not sym.any()
+
+
+def test_a_non_finite_gain_on_the_compiled_path_is_a_flow_stop():
+    """The compiled call's finite flag stops the run as the generic check
+    does: FlowStop, status NON_FINITE, naming the gain."""
+    import types
+
+    from mobman.flows import FlowStop
+    from mobman.status import Status
+    flow = ThetaFlow(paper.kinematics("P"), paper.problem("P").yd, Adjoint(),
+                     1.0, 100)
+    good = flow.at(P0)
+    J = np.array(good.J)
+    J[1, 4] = np.inf                          # G = J^T is not finite
+    point = types.SimpleNamespace(flow=flow, J=J, e=good.e, p=good.p)
+    with pytest.raises(FlowStop, match="from the gain G") as info:
+        frozen(point)
+    assert info.value.status is Status.NON_FINITE

@@ -103,19 +103,21 @@ def _check_starts(starts, scene):
     return starts
 
 
-def _check_arguments(tol, budget, seed, methods, stepper=None, weight=None):
+def _check_arguments(tol, budget, seed, methods):
     """The options that compare, compare_cached and grid share, checked:
-    (tol, budget, seed, methods, weight); `stepper` and `weight` when
-    given (weight None stays None)."""
+    (tol, budget, seed, methods)."""
     tol = check_positive(tol, "tol")
     budget = check_positive(budget, "budget")
     seed = check_positive(seed, "seed", strict=False, integer=True)
     methods = check_names(methods, "methods", METHODS, "method", empty=False)
-    if stepper is not None:
-        check_choice(stepper, "stepper", STEPPERS)
-    if weight is not None:
-        weight = check_positive(weight, "weight")
-    return tol, budget, seed, methods, weight
+    return tol, budget, seed, methods
+
+
+def _check_flow_options(stepper, weight):
+    """The flows' stepper and obstacle weight of compare and compare_cached,
+    checked; returns the weight."""
+    check_choice(stepper, "stepper", STEPPERS)
+    return check_positive(weight, "weight")
 
 
 def _row(start, method, **values):
@@ -212,8 +214,8 @@ def compare(scene=None, starts=("P", "Q", "R"), tol=paper.TOL,
     """
     scene = _check_scene(scene)
     starts = _check_starts(starts, scene)
-    tol, budget, seed, methods, weight = _check_arguments(
-        tol, budget, seed, methods, stepper, weight)
+    tol, budget, seed, methods = _check_arguments(tol, budget, seed, methods)
+    weight = _check_flow_options(stepper, weight)
     options = {**plan_options, "method": stepper, "tol": tol}
     absent = {m: missing("casadi") for m in methods if m in _IPOPT}
     absent.update({m: missing("ompl") for m in methods if m in _OMPL})
@@ -378,8 +380,8 @@ def compare_cached(scene=None, starts=("P", "Q", "R"), tol=paper.TOL,
 
     scene = _check_scene(scene)
     starts = _check_starts(starts, scene)
-    tol, budget, seed, methods, weight = _check_arguments(
-        tol, budget, seed, methods, stepper, weight)
+    tol, budget, seed, methods = _check_arguments(tol, budget, seed, methods)
+    weight = _check_flow_options(stepper, weight)
     check_executor(executor)
     tasks = [(s, m) for s in starts for m in methods]
     p_columns, columns, dtypes = _flat_columns(paper.problem(starts[0]).size)
@@ -466,8 +468,7 @@ def grid(radii, angles, methods=GRID_METHODS, scene=None, tol=paper.TOL,
     for name, v in (("radii", radii), ("angles", angles)):
         if not v.size:
             raise ValueError(f"{name} must not be empty")
-    tol, budget, seed, methods, _ = _check_arguments(tol, budget, seed,
-                                                     methods)
+    tol, budget, seed, methods = _check_arguments(tol, budget, seed, methods)
     flows = [m for m in methods if m in _FLOWS]
     if flows:
         raise ValueError(f"methods must not name the flows ({flows}): "
