@@ -33,13 +33,13 @@ DEFAULT_STEPS = 200
 #: takes the adjoint route with ``route="auto"`` (the backward sweep
 #: ``rk4_sparse_costates``) instead of the forward sensitivities (5): the
 #: crossover of the committed record ``notebooks/data/jacobian-routes``
-#: (``python -m mobman bench --record-routes notebooks/data``, 1-16 harmonics
+#: (``python -m mobman bench --record-routes notebooks/data``, 0-16 harmonics
 #: on the car with the RTR arm; ``tests/test_adjoint.py`` holds the two
 #: equal). There ``kin.jacobian`` on the adjoint route over the forward one
-#: was 0.94 at 1 harmonic (6 coefficients; the ratio is near 1 there, and one
-#: earlier record had 1.01), 0.78 at 2 (10, the paper's 13 coordinates), 0.56
-#: at 4 and 0.41 at 16: the sweep's cost hardly grows with m nb, the forward
-#: route's grows with n m nb.
+#: was 1.25 at 0 harmonics (2 coefficients), 0.93 at 1 (6; near 1 there:
+#: one earlier record had 1.01), 0.76 at 2 (10, the paper's 13 coordinates),
+#: 0.57 at 4 and 0.42 at 16: the sweep's cost hardly grows with m nb, the
+#: forward route's grows with n m nb.
 ADJOINT_FROM_COEFFICIENTS = 6
 
 #: The routes to the Jacobian: by size, or one of the two.
