@@ -49,6 +49,8 @@ def jacobian_routes_figure(table, extra=None, title=None):
                 ms=9, label=f"adjoint, {name}")
     ax.set(xlabel="coordinates of $p$ ($m n_b + p$)",
            ylabel="one Jacobian (µs)", title=title)
-    ax.set_ylim(bottom=0.0)
+    tops = [t[c].max() for t in (table, extra) if t is not None
+            for c in ("kin_jacobian_us", "kin_adjoint_us")]
+    ax.set_ylim(0.0, 1.55 * max(tops))   # headroom: the legend above the data
     ax.legend(loc="upper left", fontsize="small")
     return fig
