@@ -922,9 +922,10 @@ RECORD_OPTIONS = {"repeat": 21, "number": 20, "points": 8, "dense": False}
 RECORD_NAME = "jacobian-routes"
 
 
-def _panda_robot():
-    from . import model, robots
-    return model.MobileManipulator(model.kinematic_car(), robots.panda())
+def record_paths(folder):
+    """(CSV, JSON) paths of the route record in `folder`."""
+    from pathlib import Path
+    return tuple(Path(folder) / f"{RECORD_NAME}{ext}" for ext in (".csv", ".json"))
 
 
 def record_routes(folder, harmonics=RECORD_HARMONICS, panda=True,
@@ -955,8 +956,9 @@ def record_routes(folder, harmonics=RECORD_HARMONICS, panda=True,
     folder = Path(folder)
     car = jacobian_routes(harmonics, **RECORD_OPTIONS)
     parts = [car]
-    if panda:
-        parts.append(jacobian_routes(harmonics, robot=_panda_robot(),
+    if panda:   # the Panda on the paper's car, as in arm_benchmark
+        from .your_robot import robot
+        parts.append(jacobian_routes(harmonics, robot=robot("car", extension=False),
                                      **RECORD_OPTIONS))
     table = pd.concat(parts, ignore_index=True).drop(
         columns=["dense_adjoint_us", "dense_adjoint_over_kin_jacobian"])
@@ -969,9 +971,9 @@ def record_routes(folder, harmonics=RECORD_HARMONICS, panda=True,
                                    f"{str(folder)!r}, harmonics="
                                    f"{list(harmonics)}, panda={panda})"),
             "provenance": provenance}
-    write_bytes(folder / f"{RECORD_NAME}.csv", table.to_csv(index=False))
-    write_bytes(folder / f"{RECORD_NAME}.json",
-                json.dumps(meta, indent=1, sort_keys=True) + "\n")
+    csv, js = record_paths(folder)
+    write_bytes(csv, table.to_csv(index=False))
+    write_bytes(js, json.dumps(meta, indent=1, sort_keys=True) + "\n")
     table.attrs.update(meta)
     return table
 
@@ -982,11 +984,9 @@ def recorded_routes(folder):
     ``provenance`` ...). A missing file is a FileNotFoundError naming the
     command that writes it."""
     import json
-    from pathlib import Path
 
     import pandas as pd
-    folder = Path(folder)
-    csv, meta = (folder / f"{RECORD_NAME}{ext}" for ext in (".csv", ".json"))
+    csv, meta = record_paths(folder)
     for path in (csv, meta):
         if not path.is_file():
             raise FileNotFoundError(
@@ -997,7 +997,7 @@ def recorded_routes(folder):
     return table
 
 
-__all__ += ["record_routes", "recorded_routes", "RECORD_HARMONICS"]
+__all__ += ["record_routes", "recorded_routes", "record_paths", "RECORD_HARMONICS"]
 
 
 # --- the obstacle cost's gradient (issue 17, item 7) -------------------------

@@ -229,7 +229,7 @@ def _command(args):
             if getattr(args, name) < 1:
                 raise ValueError(f"--{name} must be >= 1")
         if args.record_routes is not None:
-            from .bench import record_routes
+            from .bench import record_paths, record_routes
             out = check_out(args.record_routes, "--record-routes")   # before timing
             _checkpoint()
             table = record_routes(out, command="python -m mobman bench "
@@ -241,7 +241,7 @@ def _command(args):
             print(f"crossover: the adjoint route faster from {n} coefficients on" if n
                   else "crossover: none (the adjoint route was not faster up to the "
                   "largest size)")
-            print(f"wrote {out / 'jacobian-routes.csv'} and {out / 'jacobian-routes.json'}")
+            print("wrote {} and {}".format(*record_paths(out)))
             return 0
         if args.scaling is not None:
             from .bench import scaling_report
