@@ -431,8 +431,8 @@ RECORD = Path(__file__).resolve().parent.parent / "notebooks" / "data"
 
 def test_the_crossover_constant_is_the_recorded_one():
     """ADJOINT_FROM_COEFFICIENTS is the crossover of the committed record
-    (measured, not guessed); the record covers 1-16 harmonics on both
-    robots, and both routes agree to 1e-12 everywhere in it."""
+    (measured, not guessed); the record covers bench.RECORD_HARMONICS on
+    both robots, and both routes agree to 1e-12 everywhere in it."""
     from mobman import bench
     record = bench.recorded_routes(RECORD)
     assert record.attrs["crossover_coefficients"] == ADJOINT_FROM_COEFFICIENTS
