@@ -18,6 +18,7 @@ import numpy as np
 
 from scipy.optimize import OptimizeResult
 
+from . import compiled_loop
 from .errors import LARGEST, check_choice, check_count, check_positive
 from .flows import ThetaFlow
 from .gains import (ALGORITHMS, DAMPING, DAMPING_THRESHOLD, PAPER_ALGORITHMS,
@@ -238,7 +239,9 @@ def plan(kin, p0=None, yd=None, algorithm="pinv", gamma=None, tol=None,
         A new stepper, or a name in :data:`METHODS`: 'RK45', 'RK23', 'DOP853' (adaptive,
         options ``rtol``, ``atol`` on p), 'euler' (fixed steps, option
         ``step``; with gamma * step = 1 'pinv' is Newton's method) or
-        'exponential' (adaptive exponential Euler).
+        'exponential' (adaptive exponential Euler; compiled, with the same
+        results, for a robot that :func:`mobman.compiled_loop.prepare` has
+        made ready).
     max_steps, max_evaluations : int or inf
         Bounds on the accepted steps and the Jacobian evaluations
         (``float("inf")``: no bound).
@@ -312,20 +315,26 @@ def plan(kin, p0=None, yd=None, algorithm="pinv", gamma=None, tol=None,
     flow = ThetaFlow(run_kin, yd, gain, gamma, max_evaluations)
     stepper = stepper_cls(flow, theta_max, p0, **step_opts)
     stalled = _Stall(STALL_WINDOW / gamma)
-    status = None
+    status, resume = None, False
     stepper.start()
-    while stepper.status == "running":
-        flow.record(stepper.theta, stepper.point)
-        if stepper.point.err < tol:
-            status = Status.CONVERGED
-        elif stalled(stepper.theta, stepper.point.err):
-            status = Status.STALLED
-        elif stepper.theta >= theta_max:
-            status = Status.THETA_MAX
-        elif stepper.nsteps >= max_steps:
-            status = Status.MAX_STEPS
-        if status is not None:
-            break
+    if stepper.status == "running":    # the compiled loop, where prepared
+        status, resume = compiled_loop.advance(flow, stepper, tol, stalled,
+                                               max_steps)
+    while status is None and stepper.status == "running":
+        if not resume:     # (after the compiled loop: this point's checks
+            # are done, its step is next)
+            flow.record(stepper.theta, stepper.point)
+            if stepper.point.err < tol:
+                status = Status.CONVERGED
+            elif stalled(stepper.theta, stepper.point.err):
+                status = Status.STALLED
+            elif stepper.theta >= theta_max:
+                status = Status.THETA_MAX
+            elif stepper.nsteps >= max_steps:
+                status = Status.MAX_STEPS
+            if status is not None:
+                break
+        resume = False
         stepper.step(tol)
     if status is None:
         status = Status(stepper.code)

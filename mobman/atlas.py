@@ -19,7 +19,7 @@ import functools
 
 import numpy as np
 
-from . import paper
+from . import compiled_loop, paper
 from .algorithms import ALGORITHMS, plan
 from .errors import (check_executor, check_names, check_positive,
                      check_vector)
@@ -109,9 +109,14 @@ def run_batch(tasks, settings):
     """Run a list of (radius, angle, heading, algorithm); rows of the table.
 
     A module-level function, so that process pools and Dask can ship it.
+    A batch of :data:`mobman.compiled_loop.PREPARE_FROM` or more
+    exponential-stepper runs first prepares the compiled plan loop for its
+    robot (the same rows, bit for bit, faster).
     """
     build = problem_builder(settings)
     rows = []
+    prepared = len(tasks) < compiled_loop.PREPARE_FROM or \
+        settings["options"].get("method") != "exponential"
     for radius, angle, heading, algorithm in tasks:
         try:
             problem = build(radius, angle, heading)
@@ -123,6 +128,9 @@ def run_batch(tasks, settings):
                         + (() if exc.clearance is None
                            else (float(exc.clearance),)))
             continue
+        if not prepared:    # many exponential runs: the compiled loop
+            compiled_loop.prepare(problem)
+            prepared = True
         res = plan(problem, algorithm=algorithm, **settings["options"])
         h, q0 = res.history, problem.q0
         rows.append((radius, angle, heading, algorithm, float(q0[0]),

@@ -25,13 +25,14 @@ plan and one atlas scale with the harmonics, the number of starts and the
 number of workers (:func:`scaling_report`).
 """
 
+import contextlib
 import time
 from math import cos, sin
 
 import numba
 import numpy as np
 
-from . import paper, variational
+from . import compiled_loop, paper, variational
 from .algorithms import plan
 from .kernel import guarded_cache
 
@@ -353,7 +354,7 @@ def random_starts(n=RANDOM_STARTS, seed=RANDOM_SEED):
 
 
 def plan_benchmark(grid=None, rounds=3, problem=None, random=RANDOM_STARTS,
-                   options=None):
+                   options=None, compiled=True):
     """Cost of one plan with the atlas's options, in reference Jacobians.
 
     The plans are those of a problem builder ``problem(radius, angle,
@@ -371,7 +372,9 @@ def plan_benchmark(grid=None, rounds=3, problem=None, random=RANDOM_STARTS,
     `rounds`. The kernel's share is the time of the bare kernel calls
     the plans made (``njev`` with sensitivities, ``nfev`` state-only),
     over the plans' time. `options` are added to the atlas's plan options
-    (e.g. ``{"controller": "doubling"}``).
+    (e.g. ``{"controller": "doubling"}``). With `compiled` the exponential
+    plans take the compiled loop (:func:`mobman.compiled_loop.prepare`, as
+    an atlas sweep's do), else the Python path.
 
     Returns
     -------
@@ -396,9 +399,15 @@ def plan_benchmark(grid=None, rounds=3, problem=None, random=RANDOM_STARTS,
     if random and "exponential" in grid:
         sets.append(("exponential", "random",
                      [build(*s) for s in random_starts(random)]))
-    return [_plan_cost(method, starts, problems, rounds, kin, points,
-                       reference, options or {})
-            for method, starts, problems in sets]
+    rows = []
+    for method, starts, problems in sets:
+        loop = compiled and method == "exponential" and \
+            compiled_loop.prepare(problems[0])
+        with contextlib.nullcontext() if loop else compiled_loop.python_path():
+            rows.append(dict(_plan_cost(method, starts, problems, rounds, kin,
+                                        points, reference, options or {}),
+                             loop="compiled" if loop else "python"))
+    return rows
 
 
 def _plan_cost(method, starts, problems, rounds, kin, points, reference,
@@ -522,21 +531,27 @@ def report(repeat=5, number=2000, with_atlas=True):
               "kin.jacobian is "
               f"{plans[0]['jacobian_seconds'] / plans[0]['reference_seconds']:.2f} "
               "J_rk4)",
-              f"{'method':12s} {'starts':>6s} {'plans':>5s} {'cost':>12s} "
-              f"{'njev':>6s} {'nfev':>6s} {'kernel share':>12s}"]
+              f"{'method':12s} {'loop':>8s} {'starts':>6s} {'plans':>5s} "
+              f"{'cost':>12s} {'njev':>6s} {'nfev':>6s} {'kernel share':>12s}"]
     grid_cost = {r["method"]: r["jacobians"] for r in plans
                  if r["starts"] == "grid"}
-    # the earlier default controller, on the same grid, for comparison
+    exp = {"exponential": PLAN_GRID["exponential"]}
+    # the same plans on the Python path (the same numbers, bit for bit),
+    # and the earlier default controller, on the same grid, for comparison
+    plans += plan_benchmark(grid=exp, random=0, compiled=False)
     plans += [dict(row, method="exp/doubling") for row in plan_benchmark(
-        grid={"exponential": PLAN_GRID["exponential"]}, random=0,
-        options={"controller": "doubling"})]
+        grid=exp, random=0, options={"controller": "doubling"})]
     for row in plans:
         ratio = ("" if row["starts"] == "grid" else
                  f"  ({row['jacobians'] / grid_cost[row['method']]:.2f}x the "
                  f"grid's; {RANDOM_STARTS} starts, seed {RANDOM_SEED}, "
                  "radius 1-8, headings 0 and pi/2)")
-        lines.append(f"{row['method']:12s} {row['starts']:>6s} "
-                     f"{row['plans']:5d} "
+        if row["starts"] == "grid" and row["method"] == "exponential" \
+                and row["loop"] == "python":
+            ratio = (f"  ({row['jacobians'] / grid_cost['exponential']:.2f}x "
+                     "the compiled loop's)")
+        lines.append(f"{row['method']:12s} {row['loop']:>8s} "
+                     f"{row['starts']:>6s} {row['plans']:5d} "
                      f"{row['jacobians']:6.1f} J_rk4 {row['njev']:6.1f} "
                      f"{row['nfev']:6.1f} {100 * row['kernel_share']:10.0f} %"
                      + ratio)

@@ -166,6 +166,7 @@ class ThetaFlow:
         self.max_evaluations = max_evaluations
         self._last = None        # the last FlowPoint
         self._rows = []
+        self._block = None       # rows of the compiled loop, before _rows
 
     # --- evaluation ------------------------------------------------------
     def _check(self, a, source):
@@ -223,6 +224,12 @@ class ThetaFlow:
             np.array(p, dtype=float), True))
         return self._last
 
+    def keep(self, point):
+        """Keep `point` (a FlowPoint of this flow computed outside
+        :meth:`at`, by :mod:`mobman.compiled_loop`) as the last; returns it."""
+        self._last = point
+        return point
+
     def error(self, p):
         """e = K(p) - y_d: a state-only integration unless `p` is kept."""
         if self._kept(p):
@@ -239,16 +246,35 @@ class ThetaFlow:
         self._rows.append(((theta, point.err, point.dexterity), point.e,
                            point.p))
 
+    def take_rows(self, block):
+        """The first rows of the history, as one array (theta, error,
+        dexterity, e, p per row): those the compiled loop recorded
+        (:mod:`mobman.compiled_loop`), before any :meth:`record`."""
+        if self._rows or self._block is not None:
+            raise RuntimeError("take_rows() comes before any other row")
+        if len(block):
+            block.flags.writeable = False
+            self._block = block
+
+    def _last_block_row(self):
+        row, r = self._block[-1], len(self.yd)
+        return (float(row[0]), float(row[1]), float(row[2])), row[3 + r:]
+
     @property
     def last_row(self):
         """(theta, error, dexterity) of the last accepted point."""
+        if not self._rows and self._block is not None:
+            return self._last_block_row()[0]
         return self._rows[-1][0]
 
     def final(self, p0):
         """(theta, error, p) of the last row of :meth:`history` (p a copy)."""
-        if not self._rows:
+        if self._rows:
+            (theta, err, _), _, p = self._rows[-1]
+        elif self._block is not None:
+            (theta, err, _), p = self._last_block_row()
+        else:
             return 0.0, math.nan, np.array(p0, dtype=float)
-        (theta, err, _), _, p = self._rows[-1]
         return float(theta), float(err), np.array(p, dtype=float)
 
     def history(self, p0):
@@ -262,6 +288,10 @@ class ThetaFlow:
             data = np.hstack([np.array([r[0] for r in rows]),
                               np.array([r[1] for r in rows]),
                               np.array([r[2] for r in rows])])
+            if self._block is not None:
+                data = np.vstack([self._block, data])
+        elif self._block is not None:
+            data = self._block.copy()
         else:
             data = np.hstack([np.full((1, 3 + len(self.yd)), np.nan),
                               p0[None, :]])

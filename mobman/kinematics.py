@@ -342,6 +342,24 @@ class EndogenousKinematics:
                 p[:self._nu].reshape(self.robot.platform.m, self.basis.size),
                 self._phi, self.T / self.steps)
 
+    def loop_arguments(self):
+        """(c, q0, phi, h, m, nb): the kernel's arguments that do not
+        depend on p, for :mod:`mobman.compiled_loop`, which integrates
+        outside :meth:`evaluate` and hands back with :meth:`keep`."""
+        pl = self.robot.platform
+        return (pl.params, self._q0k, self._phi, self.T / self.steps, pl.m,
+                self.basis.size)
+
+    def keep(self, evaluation, njev=0, nfev=0):
+        """Count `njev` and `nfev` integrations done outside
+        :meth:`evaluate` (by :mod:`mobman.compiled_loop`, with the same
+        kernel) and, given one, keep `evaluation` as the last."""
+        memo = self._memo
+        memo.njev += int(njev)
+        memo.nfev += int(nfev)
+        if evaluation is not None:
+            memo.key, memo.value = self._key(evaluation.p), evaluation
+
     # --- coordinates -----------------------------------------------------
     @property
     def size(self):

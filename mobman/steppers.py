@@ -134,12 +134,17 @@ class Stepper:
             raise RuntimeError("step() needs a started, running stepper")
         self.err_old = self.point.err
         if self._guarded(self._step_impl):
-            self.nsteps += 1
-            if tol is not None and self.point.err < tol <= self.err_old:
-                end = (self.theta, self.p, self.point)
-                if not self._guarded(lambda: self._cut(tol)):
-                    self.theta, self.p, self.point = end
-                    self.status, self.code, self.message = "running", None, ""
+            self.after_step(tol)
+
+    def after_step(self, tol):
+        """Count the step just taken; with `tol`, cut it back to the
+        crossing when it ended below tol (see :meth:`step`)."""
+        self.nsteps += 1
+        if tol is not None and self.point.err < tol <= self.err_old:
+            end = (self.theta, self.p, self.point)
+            if not self._guarded(lambda: self._cut(tol)):
+                self.theta, self.p, self.point = end
+                self.status, self.code, self.message = "running", None, ""
 
     def _cut(self, tol):
         theta, p = self.crossing(tol)
@@ -321,6 +326,12 @@ class Exponential(Stepper):
     A trial point that the previous steps predict to be accepted is
     integrated with its sensitivities at once, so an accepted point costs
     one integration; a doubtful one is first integrated state-only.
+
+    For the built-in gains on a robot with compiled arm maps,
+    :func:`mobman.plan` runs these steps and its own driver loop as one
+    compiled function once :func:`mobman.compiled_loop.prepare` has made it
+    ready (atlas sweeps and ``bench`` do): the same numbers, bit for bit,
+    at about two thirds of the cost.
     """
 
     floor_reason = ("the flow is too far from its linearisation at this "

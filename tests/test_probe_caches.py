@@ -751,7 +751,7 @@ def test_item12_every_cached_numba_function_of_the_package_is_guarded():
     guarded = type(kernel.guarded_cache(numba.njit(cache=True)(lambda v: v))._cache)
     unguarded = []
     for info in pkgutil.walk_packages(mobman.__path__, "mobman."):
-        if info.name.endswith(("kernel_template", "__main__")):
+        if info.name.endswith(("kernel_template", "loop_template", "__main__")):
             continue
         module = importlib.import_module(info.name)
         for name, obj in vars(module).items():

@@ -144,6 +144,13 @@ def test_plan_benchmark_rows():
     for row in (grid, rand):
         assert row["jacobians"] > 0 and row["njev"] > 0
         assert 0 < row["kernel_share"] < 1
+        assert row["loop"] == "compiled"
+    python, rk45 = bench.plan_benchmark(grid={"exponential": (1, 2),
+                                              "RK45": (1, 1)},
+                                        rounds=1, random=0, compiled=False)
+    assert (python["loop"], rk45["loop"]) == ("python", "python")
+    # the same runs on either path: the same counts
+    assert (python["njev"], python["nfev"]) == (grid["njev"], grid["nfev"])
 
 
 def test_random_starts_are_seeded_and_in_range():
