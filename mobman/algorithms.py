@@ -1,4 +1,4 @@
-"""Motion planning by theta-flows, eqs. (15)-(30): the driver :func:`plan`.
+"""Motion planning by theta-flows, equations (15)-(30): the driver :func:`plan`.
 
 An algorithm is a gain G(p) of :mod:`mobman.gains` (the table
 :data:`ALGORITHMS`); its theta-flow
@@ -194,6 +194,7 @@ class _Stall:
 
     def __init__(self, window):
         self.window, self.points = window, deque()
+        self.decrease = STALL_DECREASE
 
     def __call__(self, theta, err):
         pts, start = self.points, theta - self.window

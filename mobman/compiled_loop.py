@@ -22,7 +22,7 @@ The common case
     Python path unchanged.
 
 Prepared, not automatic
-    The loop is compiled once per robot and machine (about 10 s; numba
+    The loop is compiled once per robot and machine (10-15 s; numba
     caches it next to the kernels, in :func:`mobman.kernel.cache_dir`), so
     :func:`mobman.plan` uses it only for a robot that :func:`prepare` has
     made ready in this process: a sweep of many runs (``atlas.run_batch``
@@ -72,7 +72,7 @@ _TEMPLATE = Path(__file__).with_name("loop_template.py")
 _MARKER = "# MOBMAN-LOOP-START"
 #: Runs of one atlas batch from which :func:`mobman.atlas.run_batch`
 #: prepares the loop (loading a compiled loop takes well under a second;
-#: compiling it, once per machine, about 10 s).
+#: compiling it, once per machine and robot, 10-15 s).
 PREPARE_FROM = 20
 #: Codes of the compiled loop's return (the template's HANDOVER_, ...).
 HANDOVER, CROSSING, STOPPED = 0, 1, 2
@@ -123,7 +123,9 @@ def _parts(kin):
         return "the platform's kernel is not cached on disk"
     arm, ext = robot.arm, robot.extension
     if getattr(arm, "end_point", None) is not None:
-        return "the arm has a fused end_point (a mounted arm)"
+        return ("the arm is a mounted mobman.robots.Arm (a URDF arm, say), "
+                "whose k, k_q, k_x run in Python; the loop needs a TaskMap "
+                "of numba functions")
     fns = [getattr(arm, name, None) for name in ("k", "k_q", "k_x")]
     if ext is not None:
         fns += [ext.k_q, ext.k_x]
@@ -136,11 +138,26 @@ def _parts(kin):
 
 
 def reason(kin):
-    """Why `kin`'s robot cannot have the compiled loop, or None if it can."""
+    """Why the robot of `kin` (a :class:`~mobman.Problem` or an
+    :class:`~mobman.EndogenousKinematics`) cannot have the compiled loop,
+    or None if it can."""
+    kin = _kinematics(kin)
     if not _enabled():
         return "MOBMAN_COMPILED_LOOP=0"
     parts = _parts(kin)
     return parts if isinstance(parts, str) else None
+
+
+def _kinematics(obj):
+    """The kinematics of a Problem, or an EndogenousKinematics itself."""
+    from .kinematics import EndogenousKinematics
+    from .problem import Problem
+    if isinstance(obj, Problem):
+        return obj.kinematics()
+    if not isinstance(obj, EndogenousKinematics):
+        raise TypeError("give a mobman.Problem or a mobman.EndogenousKinematics"
+                        f", got {type(obj).__name__}")
+    return obj
 
 
 def _source(kin, kernel_name, where):
@@ -256,6 +273,10 @@ def prepare(problem):
     does not agree (a :class:`~mobman.errors.CacheWarning`; plans then take
     the Python path).
     """
+    from .problem import Problem
+    if not isinstance(problem, Problem):
+        raise TypeError("prepare() needs a mobman.Problem (its start is run "
+                        f"on both paths), got {type(problem).__name__}")
     kin = problem.kinematics()
     if not _enabled():
         return False
@@ -313,7 +334,9 @@ def _disagreement(problem, kin):
 
 
 def ready(kin):
-    """Whether plans on `kin`'s robot take the compiled loop now."""
+    """Whether plans on the robot of `kin` (a Problem or an
+    EndogenousKinematics) take the compiled loop now."""
+    kin = _kinematics(kin)
     if not _enabled():
         return False
     parts = _parts(kin)
@@ -358,7 +381,6 @@ def advance(flow, stepper, tol, stalled, max_steps):
                            EXP_MIN_FACTOR, EXP_RTOL, EXP_SHRINK, EXP_TARGET,
                            MIN_STEP, Exponential)
     from .jacobian import SINGULAR_THRESHOLD
-    from .algorithms import STALL_DECREASE
     if type(stepper) is not Exponential or stepper.nsteps or not _enabled():
         return None, False
     algorithm = _algorithm(flow.gain)
@@ -386,7 +408,8 @@ def advance(flow, stepper, tol, stalled, max_steps):
             (stepper.theta, stepper.h, stepper._ratio, stepper._h_last),
             (float(tol), float(stepper.theta_max), float(max_steps),
              float(flow.max_evaluations), float(flow.gamma),
-             float(stalled.window), STALL_DECREASE, MIN_STEP * scale),
+             float(stalled.window), float(stalled.decrease),
+             MIN_STEP * scale),
             (EXP_RTOL, EXP_LIKELY, EXP_TARGET, EXP_MIN_FACTOR,
              EXP_MAX_FACTOR, EXP_SHRINK, EXP_GROW, SINGULAR_THRESHOLD),
             algorithm, stepper.controller == "doubling")

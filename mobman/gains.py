@@ -1,4 +1,4 @@
-"""The gains of the theta-flows, eqs. (15), (16), (24), (29), by name.
+"""The gains of the theta-flows, equations (15), (16), (24), (29), by name.
 
 An algorithm of Section 3 is a *gain* G(p), an (size, r) matrix, and the
 flow it defines is

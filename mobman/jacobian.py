@@ -1,4 +1,4 @@
-"""Linear algebra of the analytic Jacobian: eqs. (10)-(14), (20)-(23), (28).
+"""Linear algebra of the analytic Jacobian: equations (10)-(14), (20)-(23), (28).
 
 These functions take a Jacobian *matrix* in coefficient coordinates. On the
 truncated control space the basis is orthonormal, so the inner product (2)

@@ -1,4 +1,4 @@
-"""Instantaneous kinematics of a mobile manipulator, eq. (3), and its Jacobian.
+"""Instantaneous kinematics of a mobile manipulator, equation (3), and its Jacobian.
 
 An endogenous configuration (u, x), eq. (2), is represented by the vector
 

@@ -1,4 +1,4 @@
-"""Mobile manipulators as data: platform vector fields and task maps, eq. (1).
+"""Mobile manipulators as data: platform vector fields and task maps, equation (1).
 
 A mobile manipulator is a driftless control system with outputs,
 

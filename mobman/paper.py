@@ -58,7 +58,7 @@ X01, X02, X03 = 0.0, np.pi / 2, np.pi / 4
 ALGORITHMS = PAPER_ALGORITHMS
 FIGURES = {2: ("P", "pinv"), 3: ("Q", "extended"), 4: ("R", "adjoint")}
 
-#: What the scan does not show: name -> (our value, what the scan shows).
+#: The values the scan does not show, by name: (our value, what the scan shows).
 RECONSTRUCTED = {
     "angle of Q": ("pi/2", "¥"),
     "angle of R": ("pi", "21"),

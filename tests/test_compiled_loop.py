@@ -217,8 +217,23 @@ def test_a_urdf_arm_says_why_it_has_no_loop():
     robot = your_robot.robot("car")
     kin = EndogenousKinematics(robot, [4.0, 1.0, 0.0, 0.0])
     why = compiled_loop.reason(kin)
-    assert why is not None and "end_point" in why
+    assert why is not None and "mounted mobman.robots.Arm" in why
     assert not compiled_loop.ready(kin)
+
+
+def test_the_loops_functions_take_a_problem_or_a_kinematics():
+    problem = paper.problem("P")
+    assert compiled_loop.reason(problem) is None
+    assert compiled_loop.reason(problem.kinematics()) is None
+    assert compiled_loop.ready(problem) and compiled_loop.ready(
+        problem.kinematics())
+    for bad in (problem.robot, "P", None):
+        with pytest.raises(TypeError, match="Problem or a mobman"):
+            compiled_loop.reason(bad)
+        with pytest.raises(TypeError, match="Problem or a mobman"):
+            compiled_loop.ready(bad)
+    with pytest.raises(TypeError, match="needs a mobman.Problem"):
+        compiled_loop.prepare(problem.kinematics())
 
 
 def test_the_environment_variable_turns_it_off(monkeypatch):

@@ -205,8 +205,10 @@ def test_compare_of_the_unicycle_problem():
 
 def test_bench_of_the_unicycle_problem():
     from mobman import bench
+    # (on the Python path: the compiled loop is tests/test_compiled_loop.py's
+    # subject, and would be compiled for the unicycle only for this test)
     rows = bench.plan_benchmark(grid={"exponential": (2, 2)}, rounds=1,
-                                problem=unicycle_problem)
+                                problem=unicycle_problem, compiled=False)
     assert rows[0]["plans"] == 4 * len(paper.ALGORITHMS) and rows[0]["njev"] > 0
     kin, points = bench.bench_configurations(unicycle_problem(5.0, 0.0))
     assert kin.robot.platform.name == "unicycle" and points[0].size == kin.size

@@ -1,4 +1,4 @@
-"""An arm on a platform: k, k_q and k_x of eq. (6) by the chain rule.
+"""An arm on a platform: k, k_q and k_x of equation (6) by the chain rule.
 
 A platform says where the arm's mounting frame is at posture q: its
 *base pose* b(q) = (x, y, heading, height) -- the frame at (x, y, height)

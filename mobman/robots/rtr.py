@@ -1,4 +1,4 @@
-"""The paper's RTR arm, eq. (31), as an :class:`~mobman.robots.arm.Arm`."""
+"""The paper's RTR arm, equation (31), as an :class:`~mobman.robots.arm.Arm`."""
 
 from math import cos, sin
 
