@@ -48,7 +48,6 @@ compiled is a :class:`~mobman.errors.CacheWarning` and the Python path.
 
 import contextlib
 import hashlib
-import importlib.util
 import os
 import sys
 import threading
@@ -59,10 +58,13 @@ from pathlib import Path
 import numpy as np
 from numba.core.errors import NumbaError
 
+from . import frozen, jacobian, steppers
 from . import kernel as _kernel
 from .errors import CacheWarning
 from .errors import one_line as _one_line
+from .flows import FlowPoint
 from .io import write_bytes
+from .kinematics import Evaluation
 from .status import Status
 
 __all__ = ["prepare", "ready", "advance", "reason", "python_path",
@@ -101,17 +103,14 @@ def python_path():
 
 def _function(fn):
     """(module, name) of a numba function importable at its module's top
-    level, else None."""
-    py = getattr(fn, "py_func", None)
-    if py is None or not hasattr(fn, "compile"):
+    level (:func:`mobman.kernel._importable`, the name bound to `fn`
+    itself), else None."""
+    if not hasattr(fn, "compile"):
         return None
-    module, name = getattr(py, "__module__", None), py.__qualname__
-    if not module or module == "__main__" or "." in name or "<" in name:
+    where = _kernel._importable(getattr(fn, "py_func", None))
+    if where is None or getattr(sys.modules[where[0]], where[1]) is not fn:
         return None
-    mod = sys.modules.get(module)
-    if mod is None or getattr(mod, name, None) is not fn:
-        return None
-    return module, name
+    return where
 
 
 def _parts(kin):
@@ -174,7 +173,7 @@ def _source(kin, kernel_name, where):
         lines.append(f"from {module} import {name} as {alias}")
     re_ = robot.extension.r if robot.extension is not None else robot.arm.r
     lines += ["from mobman.frozen import _pinv_frozen, _extended_frozen, "
-              "_adjoint_frozen",
+              "_adjoint_frozen, all_finite, equal",
               "from mobman.steppers import _eig_move",
               "from mobman.jacobian import compiled_dexterity",
               "CACHE = True",
@@ -191,18 +190,12 @@ def _source(kin, kernel_name, where):
 def _key(source, fns):
     """SHA-256 over the source and everything the functions reach
     (:func:`mobman.kernel._reached`), with the versions."""
-    import numba
-
-    from . import __version__
-    from .frozen import _adjoint_frozen, _extended_frozen, _pinv_frozen
-    from .jacobian import compiled_dexterity
-    from .steppers import _eig_move
     h = hashlib.sha256(source.encode())
-    h.update(f"mobman {__version__} numba {numba.__version__} numpy "
-             f"{np.__version__} python {sys.version}\n".encode())
+    h.update(_kernel._versions())
     seen_fns, seen_modules = set(), set()
-    for fn in (*fns, _pinv_frozen, _extended_frozen, _adjoint_frozen,
-               compiled_dexterity, _eig_move):
+    for fn in (*fns, frozen._pinv_frozen, frozen._extended_frozen,
+               frozen._adjoint_frozen, frozen.all_finite, frozen.equal,
+               jacobian.compiled_dexterity, steppers._eig_move):
         _kernel._reached(fn, h, seen_fns, seen_modules)
     return h.hexdigest()
 
@@ -242,21 +235,12 @@ def _load(kin):
 
 
 def _import(path, modname):
-    mod = sys.modules.get(modname)
-    if mod is None:
-        spec = importlib.util.spec_from_file_location(modname, path)
-        mod = importlib.util.module_from_spec(spec)
-        sys.modules[modname] = mod      # numba's cache finds it by name
-        try:
-            spec.loader.exec_module(mod)
-        except BaseException:
-            del sys.modules[modname]
-            raise
-        for value in vars(mod).values():     # its own, not those imported
+    def guard(mod):       # its own dispatchers, not those it imports
+        for value in vars(mod).values():
             if hasattr(value, "_cache") and \
                     getattr(value.py_func, "__module__", None) == modname:
                 _kernel.guarded_cache(value)
-    return mod
+    return _kernel._import_generated(path, modname, guard)
 
 
 def prepare(problem):
@@ -375,13 +359,8 @@ def advance(flow, stepper, tol, stalled, max_steps):
     done and its next action is ``stepper.step(tol)``. (None, False) when
     the loop does not apply: the driver goes on as without it.
     """
-    from .flows import FlowPoint
-    from .kinematics import Evaluation
-    from .steppers import (EXP_GROW, EXP_LIKELY, EXP_MAX_FACTOR,
-                           EXP_MIN_FACTOR, EXP_RTOL, EXP_SHRINK, EXP_TARGET,
-                           MIN_STEP, Exponential)
-    from .jacobian import SINGULAR_THRESHOLD
-    if type(stepper) is not Exponential or stepper.nsteps or not _enabled():
+    if type(stepper) is not steppers.Exponential or stepper.nsteps \
+            or not _enabled():
         return None, False
     algorithm = _algorithm(flow.gain)
     kin = flow.kin
@@ -409,9 +388,11 @@ def advance(flow, stepper, tol, stalled, max_steps):
             (float(tol), float(stepper.theta_max), float(max_steps),
              float(flow.max_evaluations), float(flow.gamma),
              float(stalled.window), float(stalled.decrease),
-             MIN_STEP * scale),
-            (EXP_RTOL, EXP_LIKELY, EXP_TARGET, EXP_MIN_FACTOR,
-             EXP_MAX_FACTOR, EXP_SHRINK, EXP_GROW, SINGULAR_THRESHOLD),
+             steppers.MIN_STEP * scale),
+            (steppers.EXP_RTOL, steppers.EXP_LIKELY, steppers.EXP_TARGET,
+             steppers.EXP_MIN_FACTOR, steppers.EXP_MAX_FACTOR,
+             steppers.EXP_SHRINK, steppers.EXP_GROW,
+             jacobian.SINGULAR_THRESHOLD),
             algorithm, stepper.controller == "doubling")
     except (ArithmeticError, np.linalg.LinAlgError):
         return None, False      # the model's error: the Python path's

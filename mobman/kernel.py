@@ -304,16 +304,22 @@ def kernel_key(fields, n, m, nb=0, pattern=None):
         module attributes they read. Raises ``OSError`` when a source is
         missing.
     """
+    h = hashlib.sha256()
+    h.update(_header(n, m, nb, pattern, True).encode() + _body().encode())
+    h.update(_versions())
+    _reached(fields, h, set(), set())
+    return h.hexdigest()
+
+
+def _versions():
+    """The versions of mobman, numba, NumPy and Python, as the keys hash
+    them (this module's kernels, :mod:`mobman.compiled_loop`'s loops)."""
     import numba
     import numpy as np
 
     from . import __version__
-    h = hashlib.sha256()
-    h.update(_header(n, m, nb, pattern, True).encode() + _body().encode())
-    h.update(f"mobman {__version__} numba {numba.__version__} numpy "
-             f"{np.__version__} python {sys.version}\n".encode())
-    _reached(fields, h, set(), set())
-    return h.hexdigest()
+    return (f"mobman {__version__} numba {numba.__version__} numpy "
+            f"{np.__version__} python {sys.version}\n").encode()
 
 
 def _generated(module, name, n, m, nb, pattern=None):
@@ -345,18 +351,25 @@ def _load_file(module, name, key, sizes):
 
 def _import_kernel(path, stem):
     """Import (numba loads or compiles) the kernel module at `path`."""
-    modname = f"mobman_kernel_{stem}"
+    return _import_generated(path, f"mobman_kernel_{stem}", _guard_first_calls)
+
+
+def _import_generated(path, modname, guard):
+    """The generated module at `path` as ``sys.modules[modname]``, imported
+    once (numba's cache finds a module by name), then ``guard(module)``;
+    a failed import leaves no entry behind. Also the compiled plan loop's
+    (:mod:`mobman.compiled_loop`)."""
     mod = sys.modules.get(modname)
     if mod is None:
         spec = importlib.util.spec_from_file_location(modname, path)
         mod = importlib.util.module_from_spec(spec)
-        sys.modules[modname] = mod  # numba's cache finds the module by name
+        sys.modules[modname] = mod
         try:
             spec.loader.exec_module(mod)   # loads or compiles (eager signature)
         except BaseException:
             del sys.modules[modname]
             raise
-        _guard_first_calls(mod)
+        guard(mod)
     return mod
 
 

@@ -5,8 +5,9 @@ copies its text into a module per robot, after a header that imports the
 platform's kernel (``_states``, ``_sens``: ``rk4_states`` and
 ``rk4_sensitivities`` of :mod:`mobman.kernel_template`), the arm's task map
 (``_k``, ``_k_q``, ``_k_x``) and the output extension's derivatives
-(``_ext_k_q``, ``_ext_k_x``; the arm's again when the robot has none), and
-fixes the sizes ``R_`` (outputs), ``N_`` (posture), ``RE_`` (extension
+(``_ext_k_q``, ``_ext_k_x``; the arm's again when the robot has none)
+and mobman's compiled helpers (:mod:`mobman.frozen`, ...), and fixes the
+sizes ``R_`` (outputs), ``N_`` (posture), ``RE_`` (extension
 outputs) and the statuses it returns. numba caches the module on disk as it
 does the kernels.
 
@@ -55,22 +56,6 @@ def _evaluate(c, q0, lam, phi, hs, p, ap, with_J, nu):
         _k_x(qT, x, ap, J[:, nu:])
         J[:, :nu] = C @ S
     return traj, S, J, y
-
-
-@numba.njit(cache=CACHE)
-def _all_finite(a):
-    for v in a.flat:
-        if not np.isfinite(v):
-            return False
-    return True
-
-
-@numba.njit(cache=CACHE)
-def _equal(a, b):
-    for i in range(a.size):
-        if not a[i] == b[i]:
-            return False
-    return True
 
 
 @numba.njit(cache=CACHE)
@@ -186,8 +171,8 @@ def run(c, q0, phi, hs, m, nb, ap, ep, yd, p, traj, S, J, y, counts,
                 handover = True         # the floor's FlowStop: Python's
                 break
             p_new, e_pred, _ = _eig_move(p, G, V, lam, ve, gamma * h)
-            if not _all_finite(p_new) or _equal(p_new, p) \
-                    or _equal(p_new, last) or _equal(p_new, last_any):
+            if not all_finite(p_new) or equal(p_new, p) \
+                    or equal(p_new, last) or equal(p_new, last_any):
                 handover = True
                 break
             with_J = 0 < ratio * (h / h_last) ** 2 < likely
@@ -202,12 +187,12 @@ def run(c, q0, phi, hs, m, nb, ap, ep, yd, p, traj, S, J, y, counts,
             if with_J:
                 njev += 1
                 last = p_new
-                if not (_all_finite(y_new) and _all_finite(J_new)):
+                if not (all_finite(y_new) and all_finite(J_new)):
                     handover = True
                     break
             else:
                 nfev += 1
-                if not _all_finite(y_new):
+                if not all_finite(y_new):
                     handover = True
                     break
             dv = e_new - e_pred
@@ -227,7 +212,7 @@ def run(c, q0, phi, hs, m, nb, ap, ep, yd, p, traj, S, J, y, counts,
                 e_new = y_new - yd
                 njev += 1
                 last = p_new
-                if not (_all_finite(y_new) and _all_finite(J_new)):
+                if not (all_finite(y_new) and all_finite(J_new)):
                     handover = True
         if handover:    # undo the step: Python runs it again, and counts it
             hh, ratio, h_last, njev, nfev = before
