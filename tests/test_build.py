@@ -1,5 +1,6 @@
 """The build tooling: offline clean-up, execution cache, browser-check guard, cite page."""
 
+import importlib
 import importlib.util
 import sys
 from pathlib import Path
@@ -265,6 +266,94 @@ def test_timing_role_reads_the_last_record_or_says_none(tmp_path):
     assert f"test <span class=\"mobman-timing\">{ext.NOT_RECORDED}</span>" in html["index"]
     html = sphinx_book(tmp_path / "b", page)
     assert html["index"].count(ext.NOT_RECORDED) == 3
+
+
+def test_timing_role_shows_its_own_text_when_nothing_is_recorded(tmp_path):
+    page = {"index": "# T\n\nSphinx {timing}`sphinx | none, this was the first`; "
+                     "test {timing}`test | not run there yet`.\n"}
+    html = sphinx_book(tmp_path / "a", page, timings="sphinx 14.2\n")
+    assert '<span class="mobman-timing">14 s</span>;' in html["index"]
+    assert '<span class="mobman-timing">not run there yet</span>' in html["index"]
+    assert ext.NOT_RECORDED not in html["index"] and "|" not in html["index"].split("<h1")[1]
+    html = sphinx_book(tmp_path / "b", page)
+    assert '<span class="mobman-timing">none, this was the first</span>' in html["index"]
+
+
+def test_autosummary_lists_a_module_as_the_module_not_its_namesake():
+    """mobman.robots.rtr is a module and, on mobman.robots, the function it exports:
+    the API page's table of modules must show the module."""
+    import importlib
+    import sys
+
+    import mobman.robots
+    from sphinx.ext import autosummary
+
+    rtr_module = importlib.import_module("mobman.robots.rtr")
+    assert sys.modules["mobman.robots.rtr"] is rtr_module
+
+    assert mobman.robots.rtr is not rtr_module          # the namesake the fix is for
+    ext._install_modules_first()
+    ext._install_modules_first()                        # installing twice wraps once
+    wrapped = autosummary._import_by_name
+    assert wrapped.mobman_modules_first
+    assert wrapped("mobman.robots.rtr") == (rtr_module, None, "mobman.robots.rtr")
+    obj, parent, modname = wrapped("mobman.robots.rtr.RTRArm")   # not a module: as before
+    assert obj is rtr_module.RTRArm and parent is rtr_module and modname == "mobman.robots.rtr"
+    assert wrapped("mobman.paper.run")[0] is importlib.import_module("mobman.paper").run
+    with pytest.raises(autosummary.ImportExceptionGroup):   # autosummary's own error
+        wrapped("mobman.no_such_module")
+
+
+def test_an_attribute_docstring_with_a_colon_is_not_read_as_a_type():
+    """napoleon would show "#: Default bounds on the work of one run: steps." as
+    the type "Default bounds on the work of one run"; the book keeps it as text."""
+    from sphinx.ext.napoleon import Config, docstring
+
+    importlib.reload(docstring)         # napoleon as shipped (a book build patches it)
+    NumpyDocstring = docstring.NumpyDocstring
+    config = Config(napoleon_numpy_docstring=True)
+    lines = ["Default bounds on the work of one run: accepted steps", "and evaluations."]
+    before = str(NumpyDocstring(lines, config, what="data", name="MAX_STEPS"))
+    assert ":type: Default bounds on the work of one run" in before   # napoleon's rule
+    try:
+        ext._install_untyped_attributes()
+        after = str(NumpyDocstring(lines, config, what="data", name="MAX_STEPS"))
+        prop = str(NumpyDocstring(["The route asked for: auto or forward."], config,
+                                  what="property", name="route"))
+    finally:
+        importlib.reload(docstring)     # napoleon as shipped, for the other tests
+    assert ":type:" not in after and ":type:" not in prop
+    assert "Default bounds on the work of one run: accepted steps" in after
+    assert "and evaluations." in after
+    assert "The route asked for: auto or forward." in prop
+
+
+def test_bars_in_docstrings_are_escaped_outside_literals_math_and_blocks():
+    lines = ["accurate to 1e-9 (1 + |k| + |dk|), ||e|| < tol, already \\|x|",
+             "``|literal|`` and :math:`|x|` stay; a|b too is text",
+             "An example::",
+             "",
+             "    |kept| in the literal block",
+             "back in the text: |z|",
+             ">>> abs(-1)  # |doctest|",
+             "1",
+             "",
+             "| a line block |", "+---+", "|q1| <= 10"]
+    out = ext.escape_bars(lines)
+    assert out[0] == "accurate to 1e-9 (1 + \\|k\\| + \\|dk\\|), \\|\\|e\\|\\| < tol, already \\|x\\|"
+    assert out[1] == "``|literal|`` and :math:`|x|` stay; a\\|b too is text"
+    assert out[2:7] == lines[2:5] + ["back in the text: \\|z\\|", lines[6]]
+    assert out[7:11] == lines[7:11]      # doctest output, blank, line block, table
+    assert out[11] == "\\|q1\\| <= 10"       # a bar, not a line block ("| "): escaped
+
+
+def test_escaped_bars_render_as_text_in_a_docstring(tmp_path):
+    from docutils.core import publish_parts
+
+    text = "\n".join(ext.escape_bars(["error 1e-9 (1 + |k|), ||e|| < tol, :math:`|x|`"]))
+    html = publish_parts(text, writer_name="html",
+                         settings_overrides={"report_level": 2, "halt_level": 2})["body"]
+    assert "(1 + |k|), ||e|| &lt; tol" in html and "problematic" not in html
 
 
 def test_format_seconds():

@@ -1,6 +1,6 @@
 """The book's own Sphinx glue: equation anchors, build timings, downloadable files.
 
-Loaded by ``book/_config.yml`` (``sphinx: local_extensions``).  Four pieces:
+Loaded by ``book/_config.yml`` (``sphinx: local_extensions``).  Seven pieces:
 
 1. **The paper's equation numbers.**  Notebooks write the paper's equations as
    ``\\begin{equation*} ... \\tag{24} \\end{equation*}`` (AUTHORING.md).  Each page's
@@ -17,6 +17,7 @@ Loaded by ``book/_config.yml`` (``sphinx: local_extensions``).  Four pieces:
    ``book/_build/timings`` (one ``NAME SECONDS`` line per timed step), or "not
    recorded on this machine yet".  Read when Sphinx reads the page, so it is the
    build's own record, never a typed number.
+   ``{timing}`STEP | TEXT``` shows TEXT instead when nothing is recorded.
 3. ``{extrafile}`GLOB```: a link to the one file of the HTML's extra folder
    (``book/_build/extra``, copied to the root of the HTML) that GLOB matches;
    the build fails if there is none.
@@ -26,6 +27,21 @@ Loaded by ``book/_config.yml`` (``sphinx: local_extensions``).  Four pieces:
    size and the resolution recorded in the file.  Descriptions come from the
    directive's content (``stem: text`` lines) or from a JSON manifest
    (``:manifest: data/_manifest.json``, ``{"file name": "text"}``).
+5. Autosummary rows name modules as modules: ``mobman.robots.rtr`` is both a module
+   and the function that module exports to ``mobman.robots``, and autosummary, which
+   tries an attribute before a module, would list the function (``rtr([l2, l3])``)
+   in the API page's table of modules (:func:`_modules_first`).
+6. Attribute docstrings keep their colons: napoleon reads the text before the first
+   colon of a ``#:`` comment or a property's docstring as the attribute's type
+   (``#: Default bounds on the work of one run: steps ...`` would show the bounds
+   as "Type: Default bounds on the work of one run"); mobman's docstrings never
+   write a type that way, so the whole text is the description
+   (:func:`_untyped_attribute_docstring`).
+7. Bars in docstrings are text: ``|z_j|``, ``||e||`` are absolute values and norms,
+   which reST would read as substitution references (none is defined) and show as
+   links to an error; :func:`escape_bars` escapes them before napoleon reads the
+   docstring, except in literals, math roles, literal and doctest blocks, and
+   table or line-block lines.
 """
 
 from __future__ import annotations
@@ -332,6 +348,7 @@ def timing_role(name, rawtext, text, lineno, inliner, options=None, content=None
     env = inliner.document.settings.env
     path = Path(env.srcdir) / env.config.mobman_timings
     env.note_dependency(str(path))
+    text, _, fallback = text.partition("|")
     steps = [s.strip() for s in text.split("+")]
     found = latest_timings(path)
     if "notebooks" in steps:
@@ -339,7 +356,8 @@ def timing_role(name, rawtext, text, lineno, inliner, options=None, content=None
         if total is not None:
             found["notebooks"] = total
     value = (sum(found[s] for s in steps) if all(s in found for s in steps) else None)
-    return [nodes.inline(text, format_seconds(value), classes=["mobman-timing"])], []
+    shown = fallback.strip() if value is None and fallback.strip() else format_seconds(value)
+    return [nodes.inline(text, shown, classes=["mobman-timing"])], []
 
 
 # --- 3. and 4. files of the extra folder ----------------------------------------
@@ -567,6 +585,97 @@ class DocstringProblems:
                     f"listed in {app.config.mobman_docstring_report}")
 
 
+# --- 5. autosummary: a module is listed as the module ---------------------------
+
+
+def _modules_first(import_by_name):
+    """Wrap autosummary's ``_import_by_name`` so that a NAME which is a module is
+    returned as that module, before autosummary's own rule (``getattr`` on the
+    parent first) finds an attribute of the parent with the same name."""
+    import importlib
+    import sys
+
+    def wrapped(name, grouped_exception=True):
+        try:
+            module = importlib.import_module(name)
+        except Exception:  # noqa: BLE001 - not a module: autosummary's own rule
+            module = None
+        if module is not None and sys.modules.get(name) is module:
+            return module, None, name
+        return import_by_name(name, grouped_exception)
+
+    wrapped.mobman_modules_first = True
+    return wrapped
+
+
+def _install_modules_first():
+    from sphinx.ext import autosummary
+
+    if not getattr(autosummary._import_by_name, "mobman_modules_first", False):
+        autosummary._import_by_name = _modules_first(autosummary._import_by_name)
+
+
+# --- 6. napoleon: an attribute's docstring is all description ---------------------
+
+
+def _untyped_attribute_docstring(self):
+    """napoleon's ``_parse_attribute_docstring`` without the inline type: the first
+    line is not split at its first colon (``GoogleDocstring._consume_inline_attribute``
+    would make the text before it the type)."""
+    first = self._lines.next()
+    lines = [first, *self._dedent(self._consume_to_end())]
+    return self._format_field("", "", self.__class__(lines, self._config).lines())
+
+
+def _install_untyped_attributes():
+    import sphinx.ext.napoleon as napoleon
+    from sphinx.ext.napoleon import docstring
+
+    # the class napoleon's hook uses, and the module's (the same unless reloaded)
+    for cls in {napoleon.GoogleDocstring, docstring.GoogleDocstring}:
+        cls._parse_attribute_docstring = _untyped_attribute_docstring
+
+
+# --- 7. bars in docstrings -------------------------------------------------------
+
+#: Inline literals and interpreted text (roles such as :math:), kept as they are;
+#: any other bar is escaped.
+_BAR = re.compile(r"(``.+?``|`[^`]*`)|\\?\|")
+
+
+def _escape_line(line: str) -> str:
+    return _BAR.sub(lambda m: m.group(1) or "\\|", line)
+
+
+def escape_bars(lines: list[str]) -> list[str]:
+    """The docstring `lines` with every bar of the text escaped (``\\|``).
+
+    Kept as they are: inline literals and roles (``:math:`|x|```), literal blocks
+    (after a line ending in ``::``, while indented deeper), doctest blocks (from
+    ``>>>`` to the next blank line), and line-block and grid-table lines (starting
+    with ``| ``, ``+-`` or ``+=``).
+    """
+    out, literal_at, doctest = [], None, False
+    for line in lines:
+        stripped, indent = line.strip(), len(line) - len(line.lstrip())
+        if literal_at is not None and stripped and indent <= literal_at:
+            literal_at = None
+        if doctest and not stripped:
+            doctest = False
+        if stripped.startswith(">>>"):
+            doctest = True
+        keep = (literal_at is not None or doctest or not stripped
+                or stripped == "|" or stripped.startswith(("| ", "+-", "+=")))
+        out.append(line if keep else _escape_line(line))
+        if literal_at is None and stripped.endswith("::"):
+            literal_at = indent
+    return out
+
+
+def _on_docstring(app, what, name, obj, options, lines):
+    lines[:] = escape_bars(lines)
+
+
 # --- set-up ---------------------------------------------------------------------
 
 
@@ -595,6 +704,10 @@ def setup(app):
     app.connect("env-purge-doc", on_purge)
     app.connect("env-merge-info", on_merge)
     app.connect("missing-reference", resolve_python)
+    _install_modules_first()
+    _install_untyped_attributes()
+    app.setup_extension("sphinx.ext.autodoc")   # the book's API page loads it anyway
+    app.connect("autodoc-process-docstring", _on_docstring, priority=400)  # before napoleon
     problems = DocstringProblems()
     problems.install()
     app.connect("build-finished", problems.write)
