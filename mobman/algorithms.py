@@ -86,7 +86,8 @@ class PlanResult(OptimizeResult):
         Platform posture and end-effector position over [0, T] at the
         final configuration (``kin.trajectory(p)``, computed when asked
         for): the paths of Figs. 2-4.
-    algorithm, method, gamma, tol, yd : the problem that was solved.
+    algorithm, method, gamma, tol, yd
+        The problem that was solved.
     problem : mobman.Problem or None
         The problem, when :func:`plan` was given one.
     gain : mobman.gains.Gain

@@ -14,16 +14,16 @@ dc/dp.
 
 :class:`Cost` is the specification. The costs here are
 
-==================  =====================================================
-:class:`Obstacles`  a barrier on the platform's signed distance to a
-                    :class:`mobman.Scene`, integrated over [0, T] at the
-                    RK4 nodes (trapezoid rule); gradient by one adjoint
-                    sweep
-:class:`Energy`     the energy 1/2 ||p||^2 of (2); gradient p
-:class:`JointLimits`  a barrier inside the arm's joint limits
-:class:`Dexterity`  -log of the dexterity (12): the move raises it (the
-                    term of chapters 4 and 9)
-==================  =====================================================
+======================  =====================================================
+:class:`Obstacles`      a barrier on the platform's signed distance to a
+                        :class:`mobman.Scene`, integrated over [0, T] at the
+                        RK4 nodes (trapezoid rule); gradient by one adjoint
+                        sweep
+:class:`Energy`         the energy 1/2 ||p||^2 of (2); gradient p
+:class:`JointLimits`    a barrier inside the arm's joint limits
+:class:`Dexterity`      -log of the dexterity (12): the move raises it (the
+                        term of chapters 4 and 9)
+======================  =====================================================
 
 Costs add (``Energy(1) + Obstacles(scene, 10)``) and scale by a number
 (``0.5 * Energy(1)``). :func:`cost` builds one by name.

@@ -24,7 +24,8 @@ LAMBDA0 : (0.01, -0.01)
 X01, X02, X03 : 0, pi/2, pi/4
     Initial joint positions; X02 and X03 are reconstructed (X03 = 0 would
     be an arm singularity).
-FIGURES : figure number -> (start, algorithm) of the paper's Figs. 2-4.
+FIGURES : figure number -> (start, algorithm)
+    The runs of the paper's Figs. 2-4.
 """
 
 import numpy as np

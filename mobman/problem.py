@@ -37,7 +37,7 @@ THETA_MAX = 200.0
 
 
 def polar_start(radius, angle, heading=0.0, rest=()):
-    """Platform posture (r cos a, r sin a, heading, *rest) of a polar start.
+    """Platform posture ``(r cos a, r sin a, heading, *rest)`` of a polar start.
 
     Parameters
     ----------

@@ -19,7 +19,7 @@ the tip gives R' = [w]x R, hence
 
 a left perturbation of R_e by R_d^T w. For the exponential map,
 Exp(phi + dphi) = Exp(J_l(phi) dphi) Exp(phi) to first order, with J_l the
-left Jacobian of SO(3); therefore
+left Jacobian of SO(3); therefore::
 
     dphi/dt = J_l(phi)^{-1} R_d^T w,
     J_l^{-1}(phi) = I - [phi]x / 2 + c(theta) [phi]x^2,

@@ -43,7 +43,7 @@ mobman measures a motion's clearance along the straight segments between
 the nodes (:meth:`mobman.Scene.clearance` with ``segments=True``), and a
 segment between two clear nodes can cut an obstacle's corner; so by
 default (``segments=True``) each node must clear by the chord allowance
-(L_-^2 + L_+^2) / (8 f), L_-, L_+ the lengths of its two segments and f
+``(L_-^2 + L_+^2) / (8 f)``, ``L_-``, ``L_+`` the lengths of its two segments and f
 the footprint's radius. That is enough for the segments: the footprint
 overlaps an obstacle C exactly when its centre is within f of some point
 c of C, and a segment of length L whose ends are at least f + L^2 / (8 f)
@@ -222,7 +222,7 @@ def _clearance_constraints(ca, scene, xy0, xy, segments):
     `xy0` (2, 1): one column (obstacles fastest) and its bounds.
 
     Each entry is an obstacle's signed distance at a node, minus, with
-    `segments`, the chord allowance (L_-^2 + L_+^2) / (8 f) of the node's
+    `segments`, the chord allowance ``(L_-^2 + L_+^2) / (8 f)`` of the node's
     segments (see the module's docstring); each must be >= 0.
     """
     D = signed_distance_function(scene).map(xy.size2())(xy)

@@ -272,9 +272,9 @@ def plan_ompl(q0, planner="KPIECE1", budget=BUDGET, seed=SEED, tol=paper.TOL,
     path found comes with ``clearance`` and ``closest`` (the minimum
     signed distance over all its RK4 substeps, along the segments
     between them, and the obstacle's name); a start whose footprint
-    overlaps an obstacle is a ValueError (:meth:`mobman.Scene.
-    check_start`). Without a scene, the problem and the result are
-    today's.
+    overlaps an obstacle is a ValueError
+    (:meth:`mobman.Scene.check_start`). Without a scene, the problem and
+    the result are today's.
     """
     require("ompl.control")
     check_choice(planner, "planner", PLANNERS)
