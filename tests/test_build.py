@@ -416,17 +416,28 @@ def test_check_book_finds_equation_links_without_anchor(tmp_path):
     assert len(found) == 2 and "b.html#eq-3" in found[0] and "a.html#eq-5" in found[1]
 
 
-@pytest.mark.parametrize("location, kept_out", [
-    ("mobman/paper.py:docstring of mobman.paper:27", True),
-    ("book/api.md:40:<autosummary>:1", True),
-    ("book/intro.md:12", False),
-    (None, False),
+UNRESOLVED = "py:func reference target not found: mobman.guard.check_points"
+
+
+@pytest.mark.parametrize("location, message, kept_out", [
+    ("mobman/paper.py:docstring of mobman.paper:27", UNRESOLVED, True),
+    ("mobman/flows.py:docstring of mobman.flows.ThetaFlow.njev:1",
+     "duplicate object description of mobman.flows.ThetaFlow.njev", True),
+    ("book/api.md:40:<autosummary>:1", UNRESOLVED, True),
+    ("book/intro.md:12", UNRESOLVED, False),
+    (None, UNRESOLVED, False),
+    # a docstring's markup errors change what the page shows: they fail the build
+    ("mobman/costs.py:docstring of mobman.costs:23", "Malformed table.", False),
+    ("mobman/scene.py:docstring of mobman.scene.X:1",
+     'Undefined substitution referenced: "k".', False),
+    ("mobman/problem.py:docstring of mobman.problem.polar_start:1",
+     "Inline emphasis start-string without end-string.", False),
 ])
-def test_docstring_warnings_are_listed_not_fatal(location, kept_out):
+def test_docstring_warnings_are_listed_not_fatal(location, message, kept_out):
     import logging
 
     problems = ext.DocstringProblems()
-    record = logging.LogRecord("sphinx.x", logging.WARNING, "", 0, "a warning", (), None)
+    record = logging.LogRecord("sphinx.x", logging.WARNING, "", 0, message, (), None)
     record.location = location
     assert problems.filter(record) is (not kept_out)
     assert len(problems.lines) == int(kept_out)

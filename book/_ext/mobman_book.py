@@ -542,13 +542,20 @@ def _canonical(inspect, obj, name):
 class DocstringProblems:
     """Warnings about the library's docstrings, kept out of the build's -W.
 
-    The docstrings are written for ``help()`` and doctest first; some do not parse
-    cleanly as reStructuredText or name objects the reference does not document.
-    Those warnings are collected (their location says "docstring of", or
-    "<autosummary>" for a docstring's first line in a summary table) and written
-    to ``book/_build/docstring-warnings.txt``, with one line in the build log; every
-    other warning still fails the build.
+    The docstrings are written for ``help()`` and doctest first; some name objects
+    the reference does not document (private helpers, other libraries' names), and
+    a few members are documented twice. Those two kinds of warning
+    (:data:`TOLERATED`) about a docstring (its location says "docstring of", or
+    "<autosummary>" for a docstring's first line in a summary table) are collected
+    and written to ``book/_build/docstring-warnings.txt``, with one line in the
+    build log: the text still reads right, a name is only not a link. Every other
+    warning fails the build, a docstring's markup errors among them (a malformed
+    table, an undefined substitution, stray emphasis): those change what the page
+    shows.
     """
+
+    #: The docstring warnings that do not fail the build.
+    TOLERATED = ("reference target not found", "duplicate object description")
 
     def __init__(self):
         self.lines: list[str] = []
@@ -565,6 +572,8 @@ class DocstringProblems:
         where = f"{loc or ''} {record.getMessage()}"
         # "<autosummary>": the first line of a docstring, in an autosummary table
         if "docstring of" not in where and "<autosummary>" not in where:
+            return True
+        if not any(kind in record.getMessage() for kind in self.TOLERATED):
             return True
         line = f"{loc}: {record.getMessage()}" if loc else record.getMessage()
         if line not in self.lines:
