@@ -254,6 +254,8 @@ def test_equation_numbers_become_anchors_and_links(tmp_path):
 
 def test_split_citations_only_known_numbers():
     assert ext.split_citations("see (3) and (40), (3)", {3}) == ["see ", 3, " and (40), ", 3]
+    # a derivative's order is no citation: h^2 |k^(3)|
+    assert ext.split_citations("h^2 |k^(3)| and f(3), not (3)", {3}) == ["h^2 |k^(3)| and f(3), not ", 3]
     assert ext.tags_of(r"a \tag{20} \\ b \tag{21}") == [20, 21]
 
 
@@ -354,6 +356,24 @@ def test_escaped_bars_render_as_text_in_a_docstring(tmp_path):
     html = publish_parts(text, writer_name="html",
                          settings_overrides={"report_level": 2, "halt_level": 2})["body"]
     assert "(1 + |k|), ||e|| &lt; tol" in html and "problematic" not in html
+
+
+def test_a_module_summary_does_not_end_at_eq():
+    from docutils.utils import new_document
+    from sphinx.ext import autosummary
+    from sphinx.util.docutils import docutils_namespace
+
+    from docutils.frontend import get_default_settings
+    from docutils.parsers.rst import Parser
+
+    ext._install_modules_first()
+    with docutils_namespace():
+        document = new_document("<test>", get_default_settings(Parser))
+        summary = autosummary.extract_summary(
+            ["Truncated Fourier controls: the coordinates of L2, eq. (2). More here."], document)
+        figs = autosummary.extract_summary(["The paths of Figs. 2-4. Then more."], document)
+    assert summary == "Truncated Fourier controls: the coordinates of L2, eq. (2)."
+    assert figs == "The paths of Figs. 2-4."
 
 
 def test_format_seconds():

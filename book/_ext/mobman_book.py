@@ -30,7 +30,8 @@ Loaded by ``book/_config.yml`` (``sphinx: local_extensions``).  Seven pieces:
 5. Autosummary rows name modules as modules: ``mobman.robots.rtr`` is both a module
    and the function that module exports to ``mobman.robots``, and autosummary, which
    tries an attribute before a module, would list the function (``rtr([l2, l3])``)
-   in the API page's table of modules (:func:`_modules_first`).
+   in the API page's table of modules (:func:`_modules_first`); and a summary does
+   not end at "eq." or "Fig." (:data:`ABBREVIATIONS`).
 6. Attribute docstrings keep their colons: napoleon reads the text before the first
    colon of a ``#:`` comment or a property's docstring as the attribute's type
    (``#: Default bounds on the work of one run: steps ...`` would show the bounds
@@ -60,7 +61,7 @@ from sphinx.util import logging
 logger = logging.getLogger(__name__)
 
 TAG = re.compile(r"\\tag\{(\d+)\}")
-CITE = re.compile(r"(?<![\w.])\((\d{1,2})\)")
+CITE = re.compile(r"(?<![\w.^])\((\d{1,2})\)")   # not f(3), 1.(3) or k^(3)
 #: Nodes whose text is never scanned for "(N)".
 SKIP_NODES = (nodes.FixedTextElement, nodes.literal, nodes.math, nodes.math_block,
               nodes.raw, nodes.reference, nodes.title, nodes.caption, nodes.target,
@@ -617,11 +618,18 @@ def _modules_first(import_by_name):
     return wrapped
 
 
+#: Abbreviations after which autosummary does not end a summary's first sentence, on
+#: top of its own ("et al.", "e.g.", "i.e."): the docstrings cite "eq. (2)", "Fig. 4".
+ABBREVIATIONS = ("eq.", "eqs.", "Eq.", "Eqs.", "Fig.", "Figs.", "cf.")
+
+
 def _install_modules_first():
     from sphinx.ext import autosummary
 
     if not getattr(autosummary._import_by_name, "mobman_modules_first", False):
         autosummary._import_by_name = _modules_first(autosummary._import_by_name)
+    known = autosummary.WELL_KNOWN_ABBREVIATIONS
+    autosummary.WELL_KNOWN_ABBREVIATIONS = known + tuple(a for a in ABBREVIATIONS if a not in known)
 
 
 # --- 6. napoleon: an attribute's docstring is all description ---------------------
