@@ -294,8 +294,8 @@ def test_autosummary_lists_a_module_as_the_module_not_its_namesake():
     assert sys.modules["mobman.robots.rtr"] is rtr_module
 
     assert mobman.robots.rtr is not rtr_module          # the namesake the fix is for
-    ext._install_modules_first()
-    ext._install_modules_first()                        # installing twice wraps once
+    ext._install_autosummary_rules()
+    ext._install_autosummary_rules()                        # installing twice wraps once
     wrapped = autosummary._import_by_name
     assert wrapped.mobman_modules_first
     assert wrapped("mobman.robots.rtr") == (rtr_module, None, "mobman.robots.rtr")
@@ -366,7 +366,7 @@ def test_a_module_summary_does_not_end_at_eq():
     from docutils.frontend import get_default_settings
     from docutils.parsers.rst import Parser
 
-    ext._install_modules_first()
+    ext._install_autosummary_rules()
     with docutils_namespace():
         document = new_document("<test>", get_default_settings(Parser))
         summary = autosummary.extract_summary(

@@ -350,6 +350,7 @@ def timing_role(name, rawtext, text, lineno, inliner, options=None, content=None
     path = Path(env.srcdir) / env.config.mobman_timings
     env.note_dependency(str(path))
     text, _, fallback = text.partition("|")
+    fallback = fallback.strip()
     steps = [s.strip() for s in text.split("+")]
     found = latest_timings(path)
     if "notebooks" in steps:
@@ -357,7 +358,7 @@ def timing_role(name, rawtext, text, lineno, inliner, options=None, content=None
         if total is not None:
             found["notebooks"] = total
     value = (sum(found[s] for s in steps) if all(s in found for s in steps) else None)
-    shown = fallback.strip() if value is None and fallback.strip() else format_seconds(value)
+    shown = fallback if value is None and fallback else format_seconds(value)
     return [nodes.inline(text, shown, classes=["mobman-timing"])], []
 
 
@@ -603,16 +604,12 @@ def _modules_first(import_by_name):
     returned as that module, before autosummary's own rule (``getattr`` on the
     parent first) finds an attribute of the parent with the same name."""
     import importlib
-    import sys
 
     def wrapped(name, grouped_exception=True):
         try:
-            module = importlib.import_module(name)
+            return importlib.import_module(name), None, name
         except Exception:  # noqa: BLE001 - not a module: autosummary's own rule
-            module = None
-        if module is not None and sys.modules.get(name) is module:
-            return module, None, name
-        return import_by_name(name, grouped_exception)
+            return import_by_name(name, grouped_exception)
 
     wrapped.mobman_modules_first = True
     return wrapped
@@ -623,7 +620,8 @@ def _modules_first(import_by_name):
 ABBREVIATIONS = ("eq.", "eqs.", "Eq.", "Eqs.", "Fig.", "Figs.", "cf.")
 
 
-def _install_modules_first():
+def _install_autosummary_rules():
+    """Piece 5: modules listed as modules, and :data:`ABBREVIATIONS`."""
     from sphinx.ext import autosummary
 
     if not getattr(autosummary._import_by_name, "mobman_modules_first", False):
@@ -721,7 +719,7 @@ def setup(app):
     app.connect("env-purge-doc", on_purge)
     app.connect("env-merge-info", on_merge)
     app.connect("missing-reference", resolve_python)
-    _install_modules_first()
+    _install_autosummary_rules()
     _install_untyped_attributes()
     app.setup_extension("sphinx.ext.autodoc")   # the book's API page loads it anyway
     app.connect("autodoc-process-docstring", _on_docstring, priority=400)  # before napoleon
