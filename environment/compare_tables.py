@@ -2,7 +2,8 @@
 
 Run after `make atlas-cache`, before committing: .venv/bin/python environment/compare_tables.py
 
-Pairs are matched by worker + task hash (+ parameters other than 'code')."""
+Pairs are matched by worker + task hash (+ parameters other than 'code', and a problem
+builder's options without its 'source', the hash of the builder's code)."""
 import json, subprocess, sys
 from pathlib import Path
 import pandas as pd
@@ -11,6 +12,8 @@ d = Path(sys.argv[1] if len(sys.argv) > 1 else "notebooks/atlas_cache")
 tracked = set(subprocess.run(["git", "ls-files", str(d)], capture_output=True, text=True).stdout.split())
 def key(j):
     params = {k: v for k, v in j["parameters"].items() if k != "code"}
+    if isinstance(params.get("problem"), dict):       # the builder's code, like 'code'
+        params["problem"] = {k: v for k, v in params["problem"].items() if k != "source"}
     return (j["worker"], j["tasks"], json.dumps(params, sort_keys=True))
 old, new = {}, {}
 for js in sorted(d.glob("*.json")):

@@ -82,10 +82,6 @@ class PlanResult(OptimizeResult):
     history : pandas.DataFrame
         One row per accepted step (and the start): ``theta``, ``error``
         (||e||), ``dexterity`` (12), ``e1..er`` and the coordinates of p.
-    trajectory : pandas.DataFrame
-        Platform posture and end-effector position over [0, T] at the
-        final configuration (``kin.trajectory(p)``, computed when asked
-        for): the paths of Figs. 2-4.
     algorithm, method, gamma, tol, yd
         The problem that was solved.
     problem : mobman.Problem or None
@@ -108,6 +104,9 @@ class PlanResult(OptimizeResult):
 
     @property
     def trajectory(self):
+        """Platform posture and end-effector position over [0, T] at the
+        final configuration, a DataFrame (``kin.trajectory(p)``, computed
+        when asked for): the paths of Figs. 2-4."""
         return self.kin.trajectory(self.p)
 
 
@@ -164,11 +163,8 @@ def _split_options(options, gain_cls, stepper_cls, algorithm, method):
 def _check_scene_cost(kin, p0, scene, cost):
     """The thin form's scene and cost, checked as a Problem checks them."""
     from .costs import resolve
-    from .scene import Scene
-    if scene is not None:
-        if not isinstance(scene, Scene):
-            raise ValueError("scene must be a mobman.Scene or None, got "
-                             f"{type(scene).__name__}")
+    from .scene import check_scene
+    if check_scene(scene, none="no scene") is not None:
         scene.check_start(kin.q0)
     cost = resolve(cost, scene)
     if cost is not None:

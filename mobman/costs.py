@@ -33,7 +33,7 @@ import math
 
 import numpy as np
 
-from .scene import MARGIN, Scene, barrier
+from .scene import MARGIN, barrier, check_scene
 
 __all__ = ["Cost", "Obstacles", "Energy", "JointLimits", "Dexterity", "Sum",
            "COSTS", "cost", "resolve", "trapezoid_weights", "check_gradient",
@@ -176,9 +176,7 @@ class Obstacles(Cost):
     name = "obstacles"
 
     def __init__(self, scene, weight=1.0, margin=MARGIN, position=(0, 1)):
-        if not isinstance(scene, Scene):
-            raise ValueError("scene must be a mobman.Scene, got "
-                             f"{type(scene).__name__}")
+        check_scene(scene)
         super().__init__(weight)
         barrier(0.0, margin)          # checks the margin
         self._scene, self.margin = scene, float(margin)

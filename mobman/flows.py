@@ -151,13 +151,7 @@ class ThetaFlow:
         Integrations with sensitivities allowed; one more raises
         :class:`FlowStop` (status :data:`MAX_EVALUATIONS`).
 
-    Attributes
-    ----------
-    njev : int
-        Integrations with sensitivities (Jacobian evaluations) of the run,
-        the null-space term's included (the session's counter).
-    nfev : int
-        State-only integrations (outputs).
+    The counters of the run are :attr:`njev` and :attr:`nfev`.
     """
 
     def __init__(self, kin, yd, gain, gamma, max_evaluations):
@@ -175,12 +169,13 @@ class ThetaFlow:
 
     @property
     def njev(self):
-        """Jacobian evaluations of the run so far."""
+        """Integrations with sensitivities (Jacobian evaluations) of the run
+        so far, the null-space term's included (the session's counter)."""
         return self.kin.njev
 
     @property
     def nfev(self):
-        """State-only integrations of the run so far."""
+        """State-only integrations (outputs) of the run so far."""
         return self.kin.nfev
 
     def _integrate(self, p, derivatives):

@@ -34,7 +34,7 @@ from .atlas import NOT_RUN, NotRun, polar_grid, sweep
 from .costs import Energy, Obstacles
 from .errors import check_positive
 from .problem import polar_start
-from .scene import Scene, paper_scene
+from .scene import check_scene, paper_scene
 from .status import Status
 
 __all__ = ["scene_runs", "scene_table", "energy_table", "decay_table",
@@ -195,14 +195,7 @@ def scene_problem(radius, angle, heading=paper.Q03, weight=None, scene=None):
 
 
 def _scene(scene):
-    if scene is None:
-        return paper_scene()
-    if isinstance(scene, dict):
-        return Scene(**scene)
-    if not isinstance(scene, Scene):
-        raise ValueError("scene must be a mobman.Scene, its as_dict() or "
-                         f"None, got {type(scene).__name__}")
-    return scene
+    return check_scene(scene, none="paper", dicts=True)
 
 
 # --- the atlas in a fixed scene ----------------------------------------------

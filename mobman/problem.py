@@ -190,11 +190,8 @@ class Problem:
         put("tol", check_positive(self.tol, "tol"))
         put("theta_max", check_positive(self.theta_max, "theta_max"))
         from . import costs
-        from .scene import Scene
-        if self.scene is not None:
-            if not isinstance(self.scene, Scene):
-                raise ValueError("scene must be a mobman.Scene or None, got "
-                                 f"{type(self.scene).__name__}")
+        from .scene import check_scene
+        if check_scene(self.scene, none="no scene") is not None:
             self.scene.check_start(q0)
         cost = costs.resolve(self.cost, self.scene)
         put("cost", cost)

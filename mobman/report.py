@@ -34,7 +34,7 @@ from .problem import Problem, builder_from_spec, builder_spec, polar_start
 __all__ = ["log_slope", "polar_posture", "run_table", "lambda_max", "outcome",
            "robust_table", "NEAR_SINGULAR",
            "euler_table", "euler_sweep", "EULER_STEPS", "reading_effects",
-           "failing", "READINGS", "STABILITY_LIMIT"]
+           "failing", "READINGS", "STABILITY_LIMIT", "reading_name", "styled"]
 
 #: Explicit Euler on de/dtheta = -gamma D e is stable while
 #: h * gamma * lambda_max(D) stays below this bound.
@@ -354,6 +354,39 @@ def reading_batch(tasks, settings):
         rows.append((name, value, ours, failing(t), int(t.converged.sum()),
                      float(shift.max()) if ok.any() else np.nan))
     return rows
+
+#: The readings :func:`reading_name` calls by name (multiples of π).
+READING_NAMES = {np.pi / 2: "π/2", np.pi / 4: "π/4", 3 * np.pi / 4: "3π/4",
+                 np.pi: "π", 2 * np.pi / 3: "2π/3", 4 * np.pi / 3: "4π/3",
+                 np.pi / 8: "π/8", np.pi / 6: "π/6", np.pi / 3: "π/3",
+                 0.0: "0"}
+
+
+def reading_name(value):
+    """A reading of :data:`READINGS` as the book prints it: a multiple of
+    π by name (:data:`READING_NAMES`), any other value with ``%g``.
+
+    >>> reading_name(3 * np.pi / 4), reading_name(0.01)
+    ('3π/4', '0.01')
+    """
+    value = float(value)
+    return next((name for x, name in READING_NAMES.items()
+                 if np.isclose(value, x)), f"{value:g}")
+
+
+def styled(table, left=False):
+    """`table` (a DataFrame) as the book's pages show a table: a pandas
+    Styler without the index, with the class ``dataframe`` (which a Styler
+    does not set, and by which the book's theme styles a table), its
+    column names free to break after "_" (``<wbr>``); `left` aligns the
+    cells and the column names to the left (tables of text)."""
+    out = (table.style.hide(axis="index")
+           .set_table_attributes('class="dataframe"')
+           .format_index(lambda c: str(c).replace("_", "_<wbr>"), axis=1))
+    if left:
+        out = (out.set_properties(**{"text-align": "left"})
+               .set_table_styles([{"selector": "th", "props": "text-align: left"}]))
+    return out
 
 
 #: Below this dexterity (12) a stalled run is near a singular configuration

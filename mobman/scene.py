@@ -51,7 +51,7 @@ def _cached(fn):
 
 
 __all__ = ["Scene", "Distance", "NodeCost", "Clearance", "barrier",
-           "paper_scene", "MARGIN", "GEOMETRY_TOL"]
+           "paper_scene", "check_scene", "MARGIN", "GEOMETRY_TOL"]
 
 #: Default margin of the barrier (length units): b(d) = 0 for d >= MARGIN.
 MARGIN = 0.5
@@ -400,6 +400,58 @@ class Scene:
                 f"{self._footprint:g} at ({q0[i]:g}, {q0[j]:g})): signed "
                 f"distance {values[o]:.3g} < 0{more}")
         return float(values.min()) if values.size else np.inf
+
+
+#: What None stands for in :func:`check_scene`'s ``none``.
+NONE_MEANS = ("error", "no scene", "paper")
+
+
+def check_scene(scene, name="scene", none="error", dicts=False):
+    """The one check of a scene argument; returns a :class:`Scene` or None.
+
+    Every function that takes a scene checks it here, so each says the
+    same thing about a wrong one (a one-line ValueError naming `name`,
+    what it accepts and the type it got).
+
+    Parameters
+    ----------
+    scene : Scene, dict, None
+        The argument.
+    name : str
+        The argument's name in the message.
+    none : {"error", "no scene", "paper"}
+        What None means: a scene is needed (None is an error), there is
+        no scene (None is returned), or the paper's scene
+        (:func:`paper_scene` is returned).
+    dicts : bool
+        Also accept a scene's :meth:`Scene.as_dict` (the form a cached
+        table's parameters keep), returned as the Scene it describes.
+
+    >>> check_scene(None, none="no scene") is None
+    True
+    >>> check_scene("paper")
+    Traceback (most recent call last):
+    ...
+    ValueError: scene must be a mobman.Scene, got str
+    """
+    if none not in NONE_MEANS:
+        raise ValueError(f"none must be one of {', '.join(map(repr, NONE_MEANS))}, "
+                         f"got {none!r}")
+    if scene is None and none == "no scene":
+        return None
+    if scene is None and none == "paper":
+        return paper_scene()
+    if dicts and isinstance(scene, dict):
+        return Scene(**scene)
+    if not isinstance(scene, Scene):
+        accepted = ", its as_dict()" if dicts else ""
+        if none != "error":
+            accepted += " or None"
+            if none == "paper":
+                accepted += " (the paper's scene)"
+        raise ValueError(f"{name} must be a mobman.Scene{accepted}, got "
+                         f"{type(scene).__name__}")
+    return scene
 
 
 def paper_scene():

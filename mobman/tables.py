@@ -46,7 +46,6 @@ directory).
 import concurrent.futures as cf
 import contextlib
 import hashlib
-import inspect
 import io
 import json
 import os

@@ -85,31 +85,26 @@ def _point(value, name):
 
 
 class Task:
-    """Base class of tasks; this docstring is the specification.
+    """Base class of tasks; this docstring and its members' are the specification.
 
-    Attributes
-    ----------
-    r : int
-        Size of the error e.
-    twist_rows : int
-        How many rows of the tip twist (linear velocity, then angular
-        velocity, world frame) the error depends on: 3 (position only) or 6.
-
-    Methods
-    -------
-    error(position, rotation=None) -> ndarray (r,)
-        The error at the tip pose; zero at the goal.
-    jacobian(position, rotation=None) -> ndarray (r, twist_rows)
-        de per unit tip twist: ``de = jacobian @ twist[:twist_rows]``.
+    A task sets the two class attributes :attr:`r` and :attr:`twist_rows`
+    and defines the two methods :meth:`error` and :meth:`jacobian`, with
+    the signatures and shapes below.
     """
 
+    #: Size of the error e (an int).
     r = None
+    #: How many rows of the tip twist (linear velocity, then angular
+    #: velocity, world frame) the error depends on: 3 (position only) or 6.
     twist_rows = None
 
     def error(self, position, rotation=None):
+        """The error e, shape (r,), at the tip pose; zero at the goal."""
         raise NotImplementedError
 
     def jacobian(self, position, rotation=None):
+        """de per unit tip twist, shape (r, twist_rows):
+        ``de = jacobian @ twist[:twist_rows]``."""
         raise NotImplementedError
 
 

@@ -1,6 +1,7 @@
 """The build tooling: offline clean-up, execution cache, browser-check guard, cite page."""
 
 import importlib
+import re
 import importlib.util
 import sys
 from pathlib import Path
@@ -154,16 +155,21 @@ def test_stale_message_names_the_notebook_and_the_command():
 ext = load("book/_ext/mobman_book.py")
 
 
-def sphinx_book(tmp_path, pages, timings=None, extra=None):
-    """Build a small MyST book with the extension; return {page: html}."""
+def sphinx_book(tmp_path, pages, timings=None, extra=None, notebooks=None):
+    """Build a small MyST book with the extension; return {page: html}.
+
+    `notebooks` ({name: nbformat notebook}) are pages too, read by myst-nb
+    with their stored outputs (not executed)."""
     from sphinx.application import Sphinx
 
     src = tmp_path / "src"
     src.mkdir(parents=True)
+    parser = "'myst_nb'" if notebooks else "'myst_parser'"
     (src / "conf.py").write_text(
         "import sys\n"
         f"sys.path.insert(0, {str(ROOT / 'book' / '_ext')!r})\n"
-        "extensions = ['myst_parser', 'mobman_book']\n"
+        f"extensions = [{parser}, 'mobman_book']\n"
+        "nb_execution_mode = 'off'\n"
         "myst_enable_extensions = ['amsmath', 'dollarmath']\n"
         "mobman_equations_doc = 'eqs'\n"
         "mobman_timings = 'timings'\n"
@@ -171,6 +177,8 @@ def sphinx_book(tmp_path, pages, timings=None, extra=None):
         "mobman_docstring_report = 'docstring-warnings.txt'\n")
     for name, text in pages.items():
         (src / f"{name}.md").write_text(text)
+    for name, nb in (notebooks or {}).items():
+        nbformat.write(nb, src / f"{name}.ipynb")
     if timings is not None:
         (src / "timings").write_text(timings)
     for rel, data in (extra or {}).items():
@@ -488,3 +496,36 @@ def test_check_book_reports_each_page_s_problems_with_two_browsers(tmp_path, cap
     assert any("broken.html: request left the machine: https://cdn.example.org/x.js" in line
                for line in err)
     assert not any("clean" in line for line in err)
+
+
+@pytest.mark.parametrize("text, columns", [
+    ("P: converged at theta = 5.963; 453 Jacobian evaluations", False),
+    ("a long sentence,\nand a second one: {0.0: 1, 14.4: 1}", False),
+    ("   RK4 steps  max error\n0         10   1.27e-03", True),
+    ("[ 0.01    0.      0.    ]", True),
+    ("start algorithm  converged", True),
+    ("", False),
+])
+def test_lays_out_columns(text, columns):
+    assert ext.lays_out_columns(text) is columns
+
+
+def test_sentences_in_outputs_wrap_and_tables_keep_their_columns(tmp_path):
+    from nbformat.v4 import new_code_cell, new_markdown_cell, new_notebook, new_output
+    sentence = "fewer evaluations than each of " + ", ".join(["least_squares"] * 12) + ": True\n"
+    table = "start algorithm  converged\n    P      pinv       True\n"
+    nb = new_notebook(cells=[
+        new_markdown_cell("# Outputs"),
+        new_code_cell("print(s)", outputs=[new_output("stream", name="stdout", text=sentence)]),
+        new_code_cell("print(t)", outputs=[new_output("stream", name="stdout", text=table)]),
+        new_code_cell("s", outputs=[new_output("execute_result", execution_count=1,
+                                               data={"text/plain": repr(sentence)})]),
+    ], metadata={"kernelspec": {"name": "python3", "display_name": "Python 3", "language": "python"}})
+    html = sphinx_book(tmp_path, {}, notebooks={"index": nb})["index"]
+    blocks = re.findall(r'<div class="([^"]*)"><div class="highlight"><pre>(.*?)</pre>', html, re.S)
+    outputs = [(cls, text) for cls, text in blocks if "output" in cls.split()]
+    assert len(outputs) == 3
+    wraps = ["mobman-wrap" in cls.split() for cls, _ in outputs]
+    assert wraps == [True, False, True], outputs
+    css = (ROOT / "book" / "_static" / "mobman.css").read_text()
+    assert re.search(r"div\.mobman-wrap pre \{ white-space: pre-wrap;", css)

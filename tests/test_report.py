@@ -129,3 +129,22 @@ def test_robust_table_hides_the_chaotic_columns_of_stalled_runs():
     assert t.evaluations["Q"] == "(varies)" and t.evaluations["P"].isdigit()
     assert t.theta_final["Q"].endswith("(stalled)")
     assert t.min_dexterity_J["Q"] == "< 0.001"
+
+
+def test_reading_name_names_the_readings_of_the_scan():
+    from mobman.report import READINGS, reading_name
+    names = {reading_name(v) for _, values in READINGS.values() for v in values}
+    assert {"π/2", "π/4", "3π/4", "π", "2π/3", "4π/3", "π/8", "π/6", "π/3", "0",
+            "2", "0.5", "0.01", "0.001"} == names
+    assert reading_name(np.pi / 4 + 1e-3) == f"{np.pi / 4 + 1e-3:g}"   # not a multiple
+
+
+def test_styled_is_the_pages_table():
+    import pandas as pd
+    from mobman.report import styled
+    df = pd.DataFrame({"theta_final": [1.5], "start": ["P"]})
+    html = styled(df).to_html()
+    assert 'class="dataframe"' in html and "theta_<wbr>final" in html
+    assert "row_heading" not in html                        # no index
+    assert "text-align: left" not in html
+    assert "text-align: left" in styled(df, left=True).to_html()

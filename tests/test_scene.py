@@ -9,7 +9,7 @@ from matplotlib.figure import Figure
 
 from mobman import paper
 from mobman.figures import scene_figure
-from mobman.scene import MARGIN, Scene, barrier, paper_scene
+from mobman.scene import MARGIN, Scene, barrier, check_scene, paper_scene
 
 NAN, INF = float("nan"), float("inf")
 SQUARE = [(0.0, 0.0), (2.0, 0.0), (2.0, 2.0), (0.0, 2.0)]
@@ -521,3 +521,65 @@ def test_scene_panels_draws_one_panel_per_entry_and_one_legend():
     assert all(a.get_legend() is None for a in fig.axes) and len(fig.legends) == 1
     with pytest.raises(ValueError, match="^panels must be a non-empty dict"):
         scene_panels(s, {})
+
+
+@pytest.mark.parametrize("ncols", [0, 1.5, True, "2"])
+def test_scene_panels_rejects_a_bad_ncols(ncols):
+    from mobman.figures import scene_panels
+    path = np.column_stack([np.linspace(5, 0, 50), np.zeros(50)])
+    with pytest.raises(ValueError, match="^ncols must be an integer >= 1, got"):
+        scene_panels(paper_scene(), {"P": {"a": path}}, ncols=ncols)
+
+
+def test_scene_panels_puts_the_legend_in_the_empty_cell_and_scales_its_labels():
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from mobman.figures import scene_panels
+    from mobman.figures.scene import PANEL_FONT_SIZE
+    s = paper_scene()
+    path = np.column_stack([np.linspace(5, 0, 50), np.zeros(50)])
+    fig = scene_panels(s, {t: {"a": path, "b": path + [0, 1]} for t in "PQR"})
+    FigureCanvasAgg(fig).draw()
+    assert tuple(fig.get_size_inches()) == (2 * 4.4, 2 * 3.9)      # two rows of two
+    panels, cell = fig.axes[:3], fig.axes[3]
+    assert [a.get_title() for a in panels] == ["P", "Q", "R"] and not fig.legends
+    assert not cell.axison and cell.get_legend() is not None
+    assert [t.get_text() for t in cell.get_legend().get_texts()][:3] == ["obstacle", "a", "b"]
+    names = [t for t in panels[0].texts if t.get_text() == "circles[0]"]
+    assert names and names[0].get_fontsize() == pytest.approx(PANEL_FONT_SIZE * 0.694, rel=1e-2)
+
+
+# --- check_scene: the one check of a scene argument -------------------------
+
+@pytest.mark.parametrize("none, expected", [("no scene", None), ("paper", paper_scene())])
+def test_check_scene_none(none, expected):
+    assert check_scene(None, none=none) == expected
+
+
+def test_check_scene_returns_the_scene_and_reads_its_dict():
+    s = paper_scene()
+    assert check_scene(s) is s
+    assert check_scene(s.as_dict(), dicts=True) == s
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(), r"^scene must be a mobman.Scene, got NoneType$"),
+    (dict(none="no scene"), r"^scene must be a mobman.Scene or None, got str$"),
+    (dict(none="paper"), r"^scene must be a mobman.Scene or None \(the paper's scene\), got str$"),
+    (dict(none="paper", dicts=True),
+     r"^scene must be a mobman.Scene, its as_dict\(\) or None \(the paper's scene\), got str$"),
+    (dict(name="problem.scene"), r"^problem.scene must be a mobman.Scene, got str$"),
+])
+def test_check_scene_messages(kwargs, message):
+    bad = None if not kwargs else "paper"
+    with pytest.raises(ValueError, match=message):
+        check_scene(bad, **kwargs)
+
+
+def test_check_scene_rejects_a_dict_unless_asked():
+    with pytest.raises(ValueError, match=r"got dict$"):
+        check_scene(paper_scene().as_dict())
+
+
+def test_check_scene_checks_its_own_option():
+    with pytest.raises(ValueError, match=r"^none must be one of 'error', 'no scene', 'paper', got 'none'$"):
+        check_scene(None, none="none")

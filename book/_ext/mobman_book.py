@@ -1,6 +1,6 @@
 """The book's own Sphinx glue: equation anchors, build timings, downloadable files.
 
-Loaded by ``book/_config.yml`` (``sphinx: local_extensions``).  Seven pieces:
+Loaded by ``book/_config.yml`` (``sphinx: local_extensions``).  Eight pieces:
 
 1. **The paper's equation numbers.**  Notebooks write the paper's equations as
    ``\\begin{equation*} ... \\tag{24} \\end{equation*}`` (AUTHORING.md).  Each page's
@@ -43,6 +43,11 @@ Loaded by ``book/_config.yml`` (``sphinx: local_extensions``).  Seven pieces:
    links to an error; :func:`escape_bars` escapes them before napoleon reads the
    docstring, except in literals, math roles, literal and doctest blocks, and
    table or line-block lines.
+8. Text outputs that are sentences wrap at the column's edge: a cell's printed
+   text or plain-text result gets the class ``mobman-wrap`` (``white-space:
+   pre-wrap`` in ``mobman.css``) unless it lays out columns, a printed table or
+   array, whose rows keep their alignment and scroll sideways
+   (:func:`lays_out_columns`).
 """
 
 from __future__ import annotations
@@ -199,6 +204,7 @@ def _link(app, fromdoc, todoc, anchor, text):
 
 
 def on_doctree_resolved(app, doctree, docname):
+    mark_wrapping_outputs(doctree)
     env, data = app.env, _env_data(app.env)
     root, eqdoc = app.config.root_doc, app.config.mobman_equations_doc
     first = first_writers(env, root)
@@ -685,6 +691,30 @@ def escape_bars(lines: list[str]) -> list[str]:
         if literal_at is None and stripped.endswith("::"):
             literal_at = indent
     return out
+
+
+# --- 8. text outputs wrap unless they lay out columns ---------------------------
+
+#: Two or more spaces between two characters of a line: columns laid out in text.
+ALIGNED = re.compile(r"\S {2,}\S")
+
+
+def lays_out_columns(text):
+    """Whether the text output `text` lays out columns (a printed DataFrame or
+    array): one of its lines has two or more spaces between two characters.
+    Sentences (``print(f"...")``) have one space between words."""
+    return any(ALIGNED.search(line) for line in text.splitlines())
+
+
+def mark_wrapping_outputs(doctree):
+    """Give every cell output's text block that does not lay out columns the
+    class ``mobman-wrap``; returns how many."""
+    count = 0
+    for block in doctree.findall(nodes.literal_block):
+        if "output" in block["classes"] and not lays_out_columns(block.astext()):
+            block["classes"].append("mobman-wrap")
+            count += 1
+    return count
 
 
 def _on_docstring(app, what, name, obj, options, lines):

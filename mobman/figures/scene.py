@@ -263,11 +263,9 @@ def atlas_maps(table, scene, methods=None, goal=(0.0, 0.0),
     from ..obstacles_report import outcomes, success_rates
     from ..paper import START_POINTS
     from ..problem import polar_start
-    from ..scene import Scene
+    from ..scene import check_scene
 
-    if not isinstance(scene, Scene):
-        raise ValueError("scene must be a mobman.Scene, got "
-                         f"{type(scene).__name__}")
+    check_scene(scene)
     rates = success_rates(table)
     for col in ("x", "y"):
         if col not in table.columns:
@@ -373,16 +371,29 @@ def draw_scene(ax, scene, xy, segments=True):
     return c
 
 
-def scene_panels(scene, panels, width=4.4, height=4.6, **options):
-    """One :func:`scene_figure` panel per entry of `panels`, side by side.
+#: Base font size (points) of :func:`scene_panels`: its panels carry small
+#: labels (clearances, obstacle names), read at a book column's width.
+PANEL_FONT_SIZE = 12
+
+
+def scene_panels(scene, panels, ncols=2, width=4.4, height=3.9, **options):
+    """One :func:`scene_figure` panel per entry of `panels`, `ncols` a row.
+
+    Laid out for a book's column (about 7 inches): two panels a row and a
+    larger base font (:data:`PANEL_FONT_SIZE`), so that the clearance
+    labels stay legible when the figure is shrunk to the column. One
+    legend serves every panel: in the grid's first empty cell, or below
+    the grid when the panels fill it.
 
     Parameters
     ----------
     scene : mobman.scene.Scene
     panels : dict
         Title -> paths (as :func:`scene_figure` takes them). The paths'
-        labels should be the same in every panel: one legend, below,
-        serves them all (taken from the first panel).
+        labels should be the same in every panel (the legend is the
+        first panel's).
+    ncols : int
+        Panels a row.
     width, height : float
         Size of one panel (inches).
     **options
@@ -392,14 +403,33 @@ def scene_panels(scene, panels, width=4.4, height=4.6, **options):
     -------
     matplotlib.figure.Figure
     """
+    from matplotlib import rc_context
+
     if not isinstance(panels, dict) or not panels:
         raise ValueError("panels must be a non-empty dict title -> paths, "
                          f"got {panels!r}")
-    fig, axes = _new(ncols=len(panels), width=width, height=height)
-    for ax, (title, paths) in zip(axes, panels.items()):
-        scene_figure(scene, paths, ax=ax, title=str(title), legend=False,
-                     **options)
-    handles, labels = axes[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="outside lower center",
-               ncols=min(len(labels), 4), fontsize="x-small", frameon=False)
+    if isinstance(ncols, bool) or not isinstance(ncols, (int, np.integer)) or ncols < 1:
+        raise ValueError(f"ncols must be an integer >= 1, got {ncols!r}")
+    ncols = min(int(ncols), len(panels))
+    nrows = -(-len(panels) // ncols)
+    with rc_context({"font.size": PANEL_FONT_SIZE}):
+        fig = Figure(figsize=(width * ncols, height * nrows),
+                     layout="constrained", dpi=DPI)
+        grid = fig.add_gridspec(nrows, ncols)
+        axes = [fig.add_subplot(grid[i // ncols, i % ncols])
+                for i in range(len(panels))]
+        for ax, (title, paths) in zip(axes, panels.items()):
+            scene_figure(scene, paths, ax=ax, title=str(title), legend=False,
+                         **options)
+        handles, labels = axes[0].get_legend_handles_labels()
+        if len(panels) < nrows * ncols:   # the legend in the first empty cell
+            cell = fig.add_subplot(grid[len(panels) // ncols,
+                                        len(panels) % ncols])
+            cell.set_axis_off()
+            cell.legend(handles, labels, loc="center", fontsize="small",
+                        frameon=False)
+        else:
+            fig.legend(handles, labels, loc="outside lower center",
+                       ncols=min(len(labels), 4), fontsize="small",
+                       frameon=False)
     return fig

@@ -60,14 +60,14 @@ from .. import paper
 from ..controls import FourierBasis
 from ..errors import check_choice, check_positive, check_vector
 from ..kinematics import DEFAULT_STEPS
-from ..scene import Scene
+from ..scene import check_scene
 from ._available import require
 
 __all__ = ["OBJECTIVES", "IPOPT_OPTIONS", "TOL_MARGIN", "SHOOTING_INTERVALS",
            "CALLBACK_IPOPT_OPTIONS", "CALLBACK_NOTE", "symbolic_model",
            "end_point_callback", "callback_solver",
            "end_point_function", "coefficient_solver", "multiple_shooting_solver",
-           "signed_distance_function", "check_scene",
+           "signed_distance_function",
            "path_length",
            "shooting_path"]
 
@@ -153,17 +153,9 @@ class _Solver:
         return out
 
 
-def check_scene(scene, name="scene"):
-    """`scene` if a :class:`mobman.Scene` or None, else a one-line ValueError."""
-    if scene is not None and not isinstance(scene, Scene):
-        raise ValueError(f"{name} must be a mobman.Scene or None, got "
-                         f"{type(scene).__name__}")
-    return scene
-
-
 def _constrained(scene):
     """Whether `scene` (checked) adds clearance constraints: it has obstacles."""
-    return check_scene(scene) is not None and len(scene) > 0
+    return check_scene(scene, none="no scene") is not None and len(scene) > 0
 
 
 def signed_distance_function(scene):
@@ -191,8 +183,7 @@ def signed_distance_function(scene):
         ``scene.names``; the scene's signed distance is their minimum.
     """
     ca = require("casadi")
-    if not isinstance(check_scene(scene), Scene):
-        raise ValueError("scene must be a mobman.Scene, got None")
+    check_scene(scene)
     xy = ca.SX.sym("xy", 2)
     x, y = xy[0], xy[1]
     out = [ca.sqrt((x - cx) * (x - cx) + (y - cy) * (y - cy)) - r
@@ -353,7 +344,7 @@ def multiple_shooting_solver(intervals=SHOOTING_INTERVALS, tol=paper.TOL,
     """Direct multiple shooting, piecewise-constant controls, least energy.
 
     Decision variables: controls U (2, N), postures Q (4, N + 1) at the
-    interval ends, joints x (3). Constraints: Q[:, 0] = q0, RK4 continuity
+    interval ends, the three joints x. Constraints: Q[:, 0] = q0, RK4 continuity
     over each interval (``steps / N`` steps, the kernel's grid), and
     ||k(Q[:, N], x) - y_d|| <= :data:`TOL_MARGIN` tol. Objective: the
     integral of |u|^2 over [0, 1] plus |x|^2, the squared norm (2).

@@ -24,7 +24,7 @@ import numpy as np
 from .. import paper
 from ..atlas import check_size
 from ..errors import check_executor, check_names, check_positive, check_vector
-from ..scene import Scene
+from ..scene import Scene, check_scene
 from . import casadi as _casadi
 from . import ompl as _ompl
 from ._cache import run_cached
@@ -175,7 +175,7 @@ def _ompl_scene_batch(tasks, settings):
 
 def _scene_settings(scene, settings):
     """(settings with the scene's data, file-name suffix) for `scene`."""
-    _casadi.check_scene(scene)
+    check_scene(scene, none="no scene")
     if scene is None:
         return settings, ""
     return {**settings, "scene": scene.as_dict()}, "-scene"
@@ -192,7 +192,7 @@ def casadi_atlas(radii, angles, objectives=("min_energy",), tol=paper.TOL,
     (:class:`mobman.Scene`), IPOPT has its clearance constraints and the
     table is :data:`CASADI_SCENE_COLUMNS` (see the module's docstring).
     """
-    _casadi.check_scene(scene)
+    check_scene(scene, none="no scene")
     radii, angles = check_vector(radii, "radii"), check_vector(angles, "angles")
     objectives = check_names(objectives, "objectives", _casadi.OBJECTIVES,
                              "objective", empty=False)
@@ -222,7 +222,7 @@ def ompl_atlas(radii, angles, planners=("KPIECE1", "RRT"), tol=paper.TOL,
     obstacles and the table is :data:`OMPL_SCENE_COLUMNS` (see the
     module's docstring).
     """
-    _casadi.check_scene(scene)
+    check_scene(scene, none="no scene")
     radii, angles = check_vector(radii, "radii"), check_vector(angles, "angles")
     planners = check_names(planners, "planners", _ompl.PLANNERS, "planner",
                            empty=False)

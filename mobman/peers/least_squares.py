@@ -15,12 +15,11 @@ same problem and only reports the clearance of its solution's motion
 import time
 
 import numpy as np
-import pandas as pd
 from scipy.optimize import least_squares
 
 from .. import paper, variational
 from ..errors import check_choice
-from ..scene import Scene
+from ..scene import check_scene
 
 __all__ = ["least_squares_run", "PEERS", "motion_clearance"]
 
@@ -70,9 +69,7 @@ def motion_clearance(kin, p, scene):
     by :meth:`mobman.Scene.clearance` along the segments between them;
     (NaN, "") in a scene without obstacles or for a non-finite `p`.
     """
-    if not isinstance(scene, Scene):
-        raise ValueError("scene must be a mobman.Scene, got "
-                         f"{type(scene).__name__}")
+    check_scene(scene)
     p = np.asarray(p, float)
     if not len(scene) or not np.isfinite(p).all():
         return float("nan"), ""

@@ -51,7 +51,7 @@ import numpy as np
 from .. import paper
 from ..errors import check_choice, check_positive, check_vector
 from ..kinematics import DEFAULT_STEPS
-from ..scene import Scene
+from ..scene import check_scene
 from ._available import require
 
 __all__ = ["PLANNERS", "BUDGET", "SEED", "STEP", "MAX_STEPS",
@@ -120,10 +120,7 @@ def state_validity(scene):
     every obstacle of `scene` (signed distance >= 0, touching allowed);
     every state is valid without a scene (None) or in an empty one.
     """
-    if scene is not None and not isinstance(scene, Scene):
-        raise ValueError("scene must be a mobman.Scene or None, got "
-                         f"{type(scene).__name__}")
-    if scene is None or not len(scene):
+    if check_scene(scene, none="no scene") is None or not len(scene):
         return lambda q: True
 
     def clear(q):

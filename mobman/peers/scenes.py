@@ -43,7 +43,7 @@ from ..algorithms import plan
 from ..costs import Obstacles
 from ..errors import check_choice, check_executor, check_names, check_positive
 from ..obstacles_report import OBSTACLE_WEIGHT
-from ..scene import Scene, paper_scene
+from ..scene import Scene, check_scene
 from . import casadi as _casadi
 from . import ompl as _ompl
 from ._available import missing
@@ -79,16 +79,6 @@ COLUMNS = ["start", "method", "success", "reached", "error", "clearance",
            "message", "p"]
 #: Steps the warm-up run of each flow takes (compiles its kernels).
 _WARM_STEPS = 3
-
-
-def _check_scene(scene):
-    """`scene`, or :func:`paper_scene` for None; else ValueError."""
-    if scene is None:
-        return paper_scene()
-    if not isinstance(scene, Scene):
-        raise ValueError("scene must be a mobman.Scene or None (the paper's "
-                         f"scene), got {type(scene).__name__}")
-    return scene
 
 
 def _check_starts(starts, scene):
@@ -212,7 +202,7 @@ def compare(scene=None, starts=("P", "Q", "R"), tol=paper.TOL,
         False and its message; one whose package (casadi, ompl) is
         missing says ``unavailable: ...``.
     """
-    scene = _check_scene(scene)
+    scene = check_scene(scene, none="paper")
     starts = _check_starts(starts, scene)
     tol, budget, seed, methods = _check_arguments(tol, budget, seed, methods)
     weight = _check_flow_options(stepper, weight)
@@ -378,7 +368,7 @@ def compare_cached(scene=None, starts=("P", "Q", "R"), tol=paper.TOL,
     """
     from ._cache import SerialExecutor, run_cached
 
-    scene = _check_scene(scene)
+    scene = check_scene(scene, none="paper")
     starts = _check_starts(starts, scene)
     tol, budget, seed, methods = _check_arguments(tol, budget, seed, methods)
     weight = _check_flow_options(stepper, weight)
@@ -463,7 +453,7 @@ def grid(radii, angles, methods=GRID_METHODS, scene=None, tol=paper.TOL,
     from ..atlas import check_size
     from ..errors import check_vector
     from ._cache import run_cached
-    scene = _check_scene(scene)
+    scene = check_scene(scene, none="paper")
     radii, angles = check_vector(radii, "radii"), check_vector(angles, "angles")
     for name, v in (("radii", radii), ("angles", angles)):
         if not v.size:
