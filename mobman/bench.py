@@ -39,7 +39,8 @@ from .kernel import guarded_cache
 __all__ = ["jacobian_benchmark", "plan_benchmark", "runs_benchmark",
            "report", "reference_jacobian", "Reference", "scaling_report",
            "harmonics_scaling", "grid_scaling", "worker_scaling",
-           "arm_benchmark", "arm_lines", "random_starts", "controller_changes"]
+           "arm_benchmark", "arm_lines", "random_starts", "controller_changes",
+           "PLAN_GRID", "SCALING_GRIDS"]
 
 #: Configurations at which the Jacobians are timed and compared.
 BENCH_POINTS = 8
@@ -932,6 +933,7 @@ __all__ += ["jacobian_routes"]
 #: harmonics (2 coefficients), so that the record bounds the crossover from
 #: below as well.
 RECORD_HARMONICS = tuple(range(0, 17))
+#: Timing options of :func:`record_routes` (those of :func:`jacobian_routes`).
 RECORD_OPTIONS = {"repeat": 21, "number": 20, "points": 8, "dense": False}
 #: The record's file stem (CSV table and JSON of how it was made).
 RECORD_NAME = "jacobian-routes"
@@ -1012,7 +1014,8 @@ def recorded_routes(folder):
     return table
 
 
-__all__ += ["record_routes", "recorded_routes", "record_paths", "RECORD_HARMONICS"]
+__all__ += ["record_routes", "recorded_routes", "record_paths", "RECORD_HARMONICS",
+            "RECORD_OPTIONS"]
 
 
 # --- the obstacle cost's gradient (issue 17, item 7) -------------------------
@@ -1038,11 +1041,11 @@ def obstacle_gradient_cost(repeat=21, number=20, points=8, scene=None,
     """
     from .costs import Obstacles
     from .errors import check_positive
-    from .scene import paper_scene
+    from .scene import check_scene
     repeat = check_positive(repeat, "repeat", integer=True)
     number = check_positive(number, "number", integer=True)
     points = check_positive(points, "points", integer=True)
-    scene = paper_scene() if scene is None else scene
+    scene = check_scene(scene, none="paper")
     kin = paper.kinematics("P").session()
     cost = Obstacles(scene, weight)
     rng = np.random.default_rng(17)

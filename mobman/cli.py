@@ -27,7 +27,7 @@ import time
 from pathlib import Path
 
 __all__ = ["main", "start", "start_if_main", "run_module", "READY_VARIABLE",
-           "READY_LINE"]
+           "READY_LINE", "EXIT_WAIT"]
 
 #: Environment variable asking for :data:`READY_LINE` on stderr (see above).
 READY_VARIABLE = "MOBMAN_READY_LINE"

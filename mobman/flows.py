@@ -135,6 +135,8 @@ class FlowPoint:
 class ThetaFlow:
     """The theta-flow (17) of one problem, seen by the steppers.
 
+    The counters of the run are :attr:`njev` and :attr:`nfev`.
+
     Parameters
     ----------
     kin : EndogenousKinematics
@@ -150,8 +152,6 @@ class ThetaFlow:
     max_evaluations : int
         Integrations with sensitivities allowed; one more raises
         :class:`FlowStop` (status :data:`MAX_EVALUATIONS`).
-
-    The counters of the run are :attr:`njev` and :attr:`nfev`.
     """
 
     def __init__(self, kin, yd, gain, gamma, max_evaluations):

@@ -389,6 +389,8 @@ class MobileManipulator:
         The output is the task's error e (see :meth:`with_task`); None:
         the tip position y (the paper's k). Only with an Arm.
 
+    Notes
+    -----
     The composed maps evaluate the arm once per (q, x): k computes the
     tip and its Jacobians, and k_q, k_x at the same (q, x) reuse them. An
     Arm's own parameters are not part of the kinematics' memo key: build

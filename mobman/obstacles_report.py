@@ -34,7 +34,7 @@ from .atlas import NOT_RUN, NotRun, polar_grid, sweep
 from .costs import Energy, Obstacles
 from .errors import check_positive
 from .problem import polar_start
-from .scene import check_scene, paper_scene
+from .scene import check_scene
 from .status import Status
 
 __all__ = ["scene_runs", "scene_table", "energy_table", "decay_table",
@@ -49,8 +49,10 @@ __all__ = ["scene_runs", "scene_table", "energy_table", "decay_table",
 OBSTACLE_WEIGHT = 10.0
 #: Weight of the energy cost in :func:`energy_table`.
 ENERGY_WEIGHT = 1.0
+#: Columns of :func:`scene_table`, one row per (start, run).
 SCENE_COLUMNS = ["start", "run", "reached", "converged", "status", "error", "clearance",
                  "closest", "energy", "theta", "njev", "seconds"]
+#: Columns of :func:`energy_table`, one row per start.
 ENERGY_COLUMNS = ["start", "plain_norm", "flow_norm", "ipopt_norm", "ratio",
                   "ipopt_from_flow_norm", "flow_njev", "ipopt_iterations",
                   "flow_seconds", "ipopt_seconds"]
@@ -69,7 +71,7 @@ def scene_runs(scene=None, weight=OBSTACLE_WEIGHT, starts=("P", "Q", "R"),
     Returns a dict ``{(start, run): (PlanResult, seconds)}`` in the order
     of `starts` and `runs` (see :func:`scene_table` for the arguments).
     """
-    scene = paper_scene() if scene is None else scene
+    scene = _scene(scene)
     for run in runs:
         algorithm, _, extra = str(run).partition(" + ")
         if extra not in ("", "obstacles"):

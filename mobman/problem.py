@@ -133,6 +133,8 @@ class Problem:
         dict {name: weight}. A start that already violates its barrier is
         a ValueError.
 
+    Notes
+    -----
     Every field is checked here (the one place): bad input is a one-line
     ValueError naming the field. Arrays are kept as read-only copies.
     """

@@ -34,7 +34,7 @@ from .problem import Problem, builder_from_spec, builder_spec, polar_start
 __all__ = ["log_slope", "polar_posture", "run_table", "lambda_max", "outcome",
            "robust_table", "NEAR_SINGULAR",
            "euler_table", "euler_sweep", "EULER_STEPS", "reading_effects",
-           "failing", "READINGS", "STABILITY_LIMIT", "reading_name", "styled"]
+           "failing", "READINGS", "STABILITY_LIMIT", "reading_name", "READING_NAMES", "styled"]
 
 #: Explicit Euler on de/dtheta = -gamma D e is stable while
 #: h * gamma * lambda_max(D) stays below this bound.

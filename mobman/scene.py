@@ -409,9 +409,10 @@ NONE_MEANS = ("error", "no scene", "paper")
 def check_scene(scene, name="scene", none="error", dicts=False):
     """The one check of a scene argument; returns a :class:`Scene` or None.
 
-    Every function that takes a scene checks it here, so each says the
-    same thing about a wrong one (a one-line ValueError naming `name`,
-    what it accepts and the type it got).
+    Every function of mobman that takes a scene checks it here, so each
+    says the same thing about a wrong one: a one-line ValueError naming
+    `name`, what it accepts and the type it got (or, for a dict, what is
+    wrong with it).
 
     Parameters
     ----------
@@ -427,6 +428,8 @@ def check_scene(scene, name="scene", none="error", dicts=False):
         Also accept a scene's :meth:`Scene.as_dict` (the form a cached
         table's parameters keep), returned as the Scene it describes.
 
+    Examples
+    --------
     >>> check_scene(None, none="no scene") is None
     True
     >>> check_scene("paper")
@@ -442,7 +445,11 @@ def check_scene(scene, name="scene", none="error", dicts=False):
     if scene is None and none == "paper":
         return paper_scene()
     if dicts and isinstance(scene, dict):
-        return Scene(**scene)
+        try:
+            return Scene(**scene)
+        except TypeError as exc:        # a key that Scene does not take
+            raise ValueError(f"{name}: a dict of Scene's arguments "
+                             f"(as_dict()) was expected: {exc}") from None
     if not isinstance(scene, Scene):
         accepted = ", its as_dict()" if dicts else ""
         if none != "error":

@@ -84,7 +84,7 @@ def source_files(root=None):
     """Paths (relative, sorted) of the package's files in the fingerprint.
 
     Every ``.py`` file under `root` (default: the installed package)
-    except those that :data:`PRESENTATIONAL` names.
+    except those that :data:`mobman.tables.PRESENTATIONAL` names.
     """
     root = Path(root) if root is not None else Path(__file__).parent
     names = sorted(p.relative_to(root).as_posix() for p in root.rglob("*.py"))
@@ -152,7 +152,8 @@ def fingerprint(worker=None, root=None):
     ----------
     worker : callable, optional
         For a worker defined outside the package, the source of its
-        module and of the user modules it reaches (:func:`worker_modules`)
+        module and of the user modules it reaches
+        (:func:`mobman.tables.worker_modules`)
         is hashed too.
     root : Path, optional
         Package folder (default: the installed package); see

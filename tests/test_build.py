@@ -1,8 +1,8 @@
 """The build tooling: offline clean-up, execution cache, browser-check guard, cite page."""
 
 import importlib
-import re
 import importlib.util
+import re
 import sys
 from pathlib import Path
 
@@ -169,7 +169,7 @@ def sphinx_book(tmp_path, pages, timings=None, extra=None, notebooks=None):
         "import sys\n"
         f"sys.path.insert(0, {str(ROOT / 'book' / '_ext')!r})\n"
         f"extensions = [{parser}, 'mobman_book']\n"
-        "nb_execution_mode = 'off'\n"
+        "nb_execution_mode = 'off'\nnb_merge_streams = True\n"
         "myst_enable_extensions = ['amsmath', 'dollarmath']\n"
         "mobman_equations_doc = 'eqs'\n"
         "mobman_timings = 'timings'\n"
@@ -520,12 +520,51 @@ def test_sentences_in_outputs_wrap_and_tables_keep_their_columns(tmp_path):
         new_code_cell("print(t)", outputs=[new_output("stream", name="stdout", text=table)]),
         new_code_cell("s", outputs=[new_output("execute_result", execution_count=1,
                                                data={"text/plain": repr(sentence)})]),
+        # the book merges a cell's prints into one block: a table among them keeps it whole
+        new_code_cell("print(s); print(t)", outputs=[new_output("stream", name="stdout", text=sentence),
+                                                     new_output("stream", name="stdout", text=table)]),
+        new_code_cell("print(s); print(s)", outputs=[new_output("stream", name="stdout", text=sentence),
+                                                     new_output("stream", name="stdout", text=sentence)]),
     ], metadata={"kernelspec": {"name": "python3", "display_name": "Python 3", "language": "python"}})
     html = sphinx_book(tmp_path, {}, notebooks={"index": nb})["index"]
     blocks = re.findall(r'<div class="([^"]*)"><div class="highlight"><pre>(.*?)</pre>', html, re.S)
     outputs = [(cls, text) for cls, text in blocks if "output" in cls.split()]
-    assert len(outputs) == 3
+    assert len(outputs) == 5
     wraps = ["mobman-wrap" in cls.split() for cls, _ in outputs]
-    assert wraps == [True, False, True], outputs
+    assert wraps == [True, False, True, False, True], outputs
+    assert outputs[3][1].count("fewer evaluations") == 1 and "start algorithm" in outputs[3][1]
     css = (ROOT / "book" / "_static" / "mobman.css").read_text()
     assert re.search(r"div\.mobman-wrap pre \{ white-space: pre-wrap;", css)
+
+
+def test_references_through_reexports_reach_the_documented_entries(tmp_path, monkeypatch):
+    """``pkg.Thing.size`` (an instance attribute, listed in the class's docstring) and
+    ``pkg.Colour.RED`` (an enum member) link to the entries under ``pkg.core``, and
+    ``pkg.NAMES`` (a constant, re-exported) to its entry under ``pkg.names``, and
+    ``pkg.core.helper`` to where it is documented, as ``pkg.helper``."""
+    lib = tmp_path / "lib" / "pkg"
+    lib.mkdir(parents=True)
+    (lib / "__init__.py").write_text('"""The package."""\nfrom .core import Colour, Thing, helper\n'
+                                     "from .names import NAMES\n")
+    (lib / "names.py").write_text('"""Names."""\n\n#: The names.\nNAMES = {"a": 1}\n')
+    (lib / "copy.py").write_text('"""A copy."""\n\n#: Equal to the names, another object.\nNAMES = {"a": 1}\n')
+    (lib / "core.py").write_text(
+        '"""The core."""\nimport enum\n\n\n'
+        'class Thing:\n    """A thing.\n\n    .. attribute:: size\n\n       Its size.\n    """\n\n'
+        '    def __init__(self):\n        self.size = 1\n\n\n'
+        'class Colour(enum.IntEnum):\n    """Colours.\n\n    .. attribute:: RED\n\n       Red.\n    """\n\n'
+        '    RED = 1\n\n\ndef helper():\n    """Help."""\n')
+    monkeypatch.syspath_prepend(str(tmp_path / "lib"))
+    page = ("# Index\n\n```{eval-rst}\n.. automodule:: pkg.core\n   :members: Thing, Colour\n\n"
+            ".. automodule:: pkg.copy\n   :members: NAMES\n\n"
+            ".. automodule:: pkg.names\n   :members: NAMES\n\n"
+            ".. automodule:: pkg\n   :members: helper\n```\n\n"
+            "See {py:attr}`pkg.Thing.size` and {py:attr}`pkg.Colour.RED`.\n\n"
+            "Also {py:data}`pkg.NAMES` and {py:func}`pkg.core.helper`.\n")
+    html = sphinx_book(tmp_path, {"index": page})["index"]
+    see = html[html.index("<p>See"):].split("</p>")[0]
+    assert 'class="reference internal" href="#pkg.core.Thing.size"' in see
+    assert 'class="reference internal" href="#pkg.core.Colour.RED"' in see
+    also = html[html.index("<p>Also"):].split("</p>")[0]
+    assert 'class="reference internal" href="#pkg.names.NAMES"' in also   # not the equal copy
+    assert 'class="reference internal" href="#pkg.helper"' in also        # where it is documented

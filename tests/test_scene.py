@@ -583,3 +583,28 @@ def test_check_scene_rejects_a_dict_unless_asked():
 def test_check_scene_checks_its_own_option():
     with pytest.raises(ValueError, match=r"^none must be one of 'error', 'no scene', 'paper', got 'none'$"):
         check_scene(None, none="none")
+
+
+def test_check_scene_names_a_bad_key_of_a_scene_dict():
+    bad = dict(paper_scene().as_dict(), walls=[])
+    with pytest.raises(ValueError, match=r"^scene: a dict of Scene's arguments \(as_dict\(\)\) was expected: .*walls"):
+        check_scene(bad, dicts=True)
+
+
+@pytest.mark.parametrize("draw", ["scene_figure", "scene_panels", "draw_scene"])
+@pytest.mark.parametrize("scene", [None, "paper"])
+def test_the_scene_figures_check_their_scene(draw, scene):
+    import mobman.figures as figures
+    path = np.column_stack([np.linspace(5, 0, 50), np.zeros(50)])
+    args = {"scene_figure": (scene, {"a": path}), "scene_panels": (scene, {"P": {"a": path}}),
+            "draw_scene": (Figure().add_subplot(), scene, path)}[draw]
+    with pytest.raises(ValueError, match=r"^scene must be a mobman.Scene, got "):
+        getattr(figures, draw)(*args)
+
+
+def test_scene_runs_take_a_scene_s_dict_like_the_atlas():
+    from mobman.obstacles_report import scene_runs
+    runs = scene_runs(paper_scene().as_dict(), starts=("P",), runs=("pinv",))
+    assert runs["P", "pinv"][0].scene == paper_scene()
+    with pytest.raises(ValueError, match=r"^scene must be a mobman.Scene, its as_dict\(\) or None"):
+        scene_runs("paper", starts=("P",), runs=("pinv",))

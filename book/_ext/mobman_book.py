@@ -43,10 +43,11 @@ Loaded by ``book/_config.yml`` (``sphinx: local_extensions``).  Eight pieces:
    links to an error; :func:`escape_bars` escapes them before napoleon reads the
    docstring, except in literals, math roles, literal and doctest blocks, and
    table or line-block lines.
-8. Text outputs that are sentences wrap at the column's edge: a cell's printed
-   text or plain-text result gets the class ``mobman-wrap`` (``white-space:
-   pre-wrap`` in ``mobman.css``) unless it lays out columns, a printed table or
-   array, whose rows keep their alignment and scroll sideways
+8. Text outputs that are sentences wrap at the column's edge: every text block of
+   a cell's output (its printed text, merged into one block by ``nb_merge_streams``,
+   a plain-text result, a traceback) gets the class ``mobman-wrap`` (``white-space:
+   pre-wrap`` in ``mobman.css``) unless it lays out columns (a printed DataFrame, a
+   padded NumPy array), whose rows keep their alignment and scroll sideways
    (:func:`lays_out_columns`).
 """
 
@@ -498,7 +499,15 @@ def resolve_python(app, env, node, contnode):
     ``mobman.EndogenousKinematics``); the API reference documents each object once,
     under the module that defines it.  Import the name (in the module of the
     docstring if it is not absolute) and link to the documented object of the same
-    identity.  Anything else is left for Sphinx to report.
+    identity; an attribute that the class does not hold (an instance attribute of its
+    ``Attributes`` section, ``mobman.PlanResult.clearance``) or that has no qualified
+    name (an enum member, ``mobman.Status.COLLIDES``) links to the entry under the
+    class's documented name, and a constant (which has no qualified name: ``ALGORITHMS``
+    in :mod:`mobman.algorithms`, which imports it from :mod:`mobman.gains`) or a
+    function documented where it is re-exported (``mobman.figures.scene.atlas_maps``,
+    documented as ``mobman.figures.atlas_maps``) to the documented entry of the same
+    last name that imports as the same object (:func:`_candidates`).  Anything else
+    is left for Sphinx to report.
     """
     if node.get("refdomain") != "py":
         return None
@@ -510,16 +519,38 @@ def resolve_python(app, env, node, contnode):
     bases = [node.get("py:module") or "", ""]
     for base in bases:
         name = f"{base}.{target}" if base else target
-        obj = _import(importlib, name)
-        if obj is None:
-            continue
-        canonical = _canonical(inspect, obj, name)
-        if canonical and canonical in domain.objects:
-            entry = domain.objects[canonical]
-            from sphinx.util.nodes import make_refnode
-            return make_refnode(app.builder, node["refdoc"], entry.docname,
-                                entry.node_id, contnode, canonical)
+        for canonical in _candidates(importlib, inspect, name, domain.objects):
+            if canonical in domain.objects:
+                entry = domain.objects[canonical]
+                from sphinx.util.nodes import make_refnode
+                return make_refnode(app.builder, node["refdoc"], entry.docname,
+                                    entry.node_id, contnode, canonical)
     return None
+
+
+def _candidates(importlib, inspect, name, documented):
+    """The documented names `name` may stand for: the canonical name of the object it
+    imports as; each documented name with the same last part that imports as the same
+    object (a constant, which has no qualified name, or a function documented under
+    the package that re-exports it); then, for each class on its dotted path, that
+    class's canonical name followed by the rest of the path."""
+    obj = _import(importlib, name)
+    if obj is not None:
+        canonical = _canonical(inspect, obj, name)
+        if canonical:
+            yield canonical
+        if not inspect.ismodule(obj):     # documented where it is re-exported
+            last = "." + name.rsplit(".", 1)[-1]
+            for other in documented:
+                if other.endswith(last) and _import(importlib, other) is obj:
+                    yield other
+    parts = name.split(".")
+    for cut in range(len(parts) - 1, 0, -1):
+        owner = _import(importlib, ".".join(parts[:cut]))
+        if owner is not None and inspect.isclass(owner):
+            canonical = _canonical(inspect, owner, ".".join(parts[:cut]))
+            if canonical:
+                yield ".".join([canonical, *parts[cut:]])
 
 
 def _import(importlib, name):
@@ -700,9 +731,10 @@ ALIGNED = re.compile(r"\S {2,}\S")
 
 
 def lays_out_columns(text):
-    """Whether the text output `text` lays out columns (a printed DataFrame or
-    array): one of its lines has two or more spaces between two characters.
-    Sentences (``print(f"...")``) have one space between words."""
+    """Whether the text output `text` lays out columns: one of its lines has two or
+    more spaces between two characters, as a printed DataFrame and a padded NumPy
+    array have. Sentences (``print(f"...")``) have one space between words, and so
+    has an array whose entries are all as wide (``[1.0e+00 2.8e-03]``): it wraps."""
     return any(ALIGNED.search(line) for line in text.splitlines())
 
 

@@ -59,7 +59,7 @@ def atlas_figure(table, value="status", heading=None, title=None,
     numeric column such as ``"dexterity_min"`` (log scale) or ``"njev"``.
     All maps share one colour scale. The paper's start points P, Q, R are
     marked (white circles) and named in the legend; the legend (outcomes)
-    or the colour bar (:data:`VALUE_LABELS`) says what a colour means.
+    or the colour bar (``mobman.figures.beyond.VALUE_LABELS``) says what a colour means.
 
     Parameters
     ----------

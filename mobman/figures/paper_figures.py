@@ -184,7 +184,7 @@ def coinciding(results, decades=COINCIDE_DECADES):
 def convergence_figure(results, title=None):
     """||e|| against theta on a log axis, one line per run.
 
-    Each line has its own dashes and markers (:data:`CURVE_STYLES`,
+    Each line has its own dashes and markers (``mobman.figures.paper_figures.CURVE_STYLES``,
     markers staggered), so curves that coincide stay distinguishable;
     a note in the legend names the curves that coincide
     (:func:`coinciding`). e is the end-effector position error, in the
@@ -255,7 +255,7 @@ def euler_sweep_figure(sweep):
     that did not converge is a cross along the top. Bottom: the smallest critical step
     h* = 2 / (gamma lambda_max(D)) along each Euler run, on a log axis,
     with the line h* = h: a run below it took steps past the bound of (30)
-    somewhere (values below :data:`HSTAR_FLOOR` are drawn on the edge).
+    somewhere (values below ``mobman.figures.paper_figures.HSTAR_FLOOR`` are drawn on the edge).
     """
     starts = list(dict.fromkeys(sweep.start))
     fig = Figure(figsize=(4.0 * len(starts), 6.4), layout="constrained",

@@ -6,6 +6,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Patch, PathPatch, Polygon
 from matplotlib.path import Path
 
+from ..scene import check_scene
 from ._base import DPI, XLABEL, YLABEL, _new
 
 __all__ = ["scene_figure", "scene_panels", "atlas_maps", "draw_scene",
@@ -117,6 +118,7 @@ def scene_figure(scene, paths=None, ax=None, segments=True, goal=(0.0, 0.0),
     -------
     matplotlib.figure.Figure
     """
+    check_scene(scene)
     paths = _paths(paths)
     f = scene.footprint
     points = [xy + [[s * f, s * f]] for xy in paths.values() for s in (-1, 1)]
@@ -232,7 +234,7 @@ def atlas_maps(table, scene, methods=None, goal=(0.0, 0.0),
     """Outcome of every start of a scene atlas, one panel per method.
 
     Each start is drawn where it lies in the plane, at (x, y), with the
-    colour and marker of its outcome (:data:`OUTCOME_STYLES`): success
+    colour and marker of its outcome (``mobman.figures.scene.OUTCOME_STYLES``): success
     (reached y_d and clearance >= 0), reached but collides, not reached,
     start inside an obstacle (not run). The obstacles are drawn, the
     goal's projection is a cross, and each panel's title gives the
@@ -263,8 +265,6 @@ def atlas_maps(table, scene, methods=None, goal=(0.0, 0.0),
     from ..obstacles_report import outcomes, success_rates
     from ..paper import START_POINTS
     from ..problem import polar_start
-    from ..scene import check_scene
-
     check_scene(scene)
     rates = success_rates(table)
     for col in ("x", "y"):
@@ -357,6 +357,7 @@ def draw_scene(ax, scene, xy, segments=True):
     footprint at the closest approach (dashed, with a cross). Returns
     the :class:`mobman.scene.Clearance`.
     """
+    check_scene(scene)
     xy = _paths(np.asarray(xy, dtype=float))["path"]
     f = scene.footprint
     _draw_obstacles(ax, scene)
@@ -405,6 +406,7 @@ def scene_panels(scene, panels, ncols=2, width=4.4, height=3.9, **options):
     """
     from matplotlib import rc_context
 
+    check_scene(scene)
     if not isinstance(panels, dict) or not panels:
         raise ValueError("panels must be a non-empty dict title -> paths, "
                          f"got {panels!r}")

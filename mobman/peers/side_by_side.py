@@ -117,7 +117,7 @@ def compare(starts=tuple(paper.START_POINTS), algorithms=paper.ALGORITHMS,
     algorithms : sequence of str
         mobman's flows (:func:`mobman.plan` names).
     peers : sequence of str
-        least_squares variants (:data:`PEERS`).
+        least_squares variants (:data:`mobman.peers.least_squares.PEERS`).
     casadi, ompl : sequence of str
         Names in :data:`CASADI` (or :data:`CASADI_CALLBACK`) and
         :data:`OMPL` (default none, so the table of notebook 09 is
