@@ -740,13 +740,10 @@ def lays_out_columns(text):
 
 def mark_wrapping_outputs(doctree):
     """Give every cell output's text block that does not lay out columns the
-    class ``mobman-wrap``; returns how many."""
-    count = 0
+    class ``mobman-wrap``."""
     for block in doctree.findall(nodes.literal_block):
         if "output" in block["classes"] and not lays_out_columns(block.astext()):
             block["classes"].append("mobman-wrap")
-            count += 1
-    return count
 
 
 def _on_docstring(app, what, name, obj, options, lines):
