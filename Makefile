@@ -135,7 +135,7 @@ check-workflow: $(STAMP) ## actionlint and zizmor (offline) on .github/workflows
 	$(BIN)/actionlint -shellcheck= -pyflakes= .github/workflows/book.yml
 	$(BIN)/zizmor --offline --persona=auditor .github/workflows/book.yml
 
-check-portability: $(STAMP) ## nbval under 1 and 2 BLAS threads and other OpenBLAS kernels
+check-portability: $(STAMP) ## nbval under 1 and 2 BLAS threads, other OpenBLAS kernels and NumPy without AVX-512 (ONLY=... for some)
 	environment/check_portability.sh $(or $(NB),$(NOTEBOOKS))
 
 book/cite.md: CITATION.cff pyproject.toml book/make_cite_page.py FORCE | $(STAMP)

@@ -4,13 +4,17 @@
 # other machines: one and two BLAS threads, and other OpenBLAS kernels than the one
 # this CPU picks.  Each condition is checked first with threadpoolctl (an OpenBLAS
 # that ignores OPENBLAS_CORETYPE would make a condition a no-op: it is then an error).
-# Usage: environment/check_portability.sh [NOTEBOOK.ipynb ...]  (default: all)
+# Usage: environment/check_portability.sh [NOTEBOOK.ipynb ...]  (default: all);
+# ONLY=PATTERN runs the conditions whose label contains PATTERN (ONLY=NumPy, ONLY=kernel).
 set -uo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 py=.venv/bin/python
 notebooks=("$@")
 [ ${#notebooks[@]} -gt 0 ] || notebooks=(notebooks/*.ipynb)
-# conditions: "label|environment"; kernels this x86-64 CPU can run, older than its own
+# conditions: "label|environment"; kernels this x86-64 CPU can run, older than its own;
+# and NumPy's own loops without their AVX-512 versions (X86_V4 and the groups above it in
+# NumPy 2.x), whose float64 log, exp, ... differ from the C library's in the last bit
+# (np.log for about 1 argument in 10^4): the loops of a machine without AVX-512
 conditions=(
   "1 BLAS thread|OPENBLAS_NUM_THREADS=1"
   "2 BLAS threads|OPENBLAS_NUM_THREADS=2"
@@ -18,17 +22,32 @@ conditions=(
   "kernel Sandybridge|OPENBLAS_CORETYPE=Sandybridge"
   "kernel Nehalem|OPENBLAS_CORETYPE=Nehalem"
   "kernel Prescott|OPENBLAS_CORETYPE=Prescott"
+  "NumPy without AVX-512|NPY_DISABLE_CPU_FEATURES=X86_V4,AVX512_ICL,AVX512_SPR"
 )
 [ "$(uname -m)" = x86_64 ] || conditions=("${conditions[@]:0:2}")
 summary=() failed=0
 mkdir -p book/_build
 for cond in "${conditions[@]}"; do
   label=${cond%%|*} envs=${cond#*|}
+  [[ -z ${ONLY:-} || $label == *"$ONLY"* ]] || continue
   blas=$(env $envs $py -c "
 import numpy, scipy.linalg, threadpoolctl
 print(sorted({(i['architecture'], i['num_threads']) for i in threadpoolctl.threadpool_info() if i['user_api'] == 'blas'}))")
   echo "== $label ($envs): BLAS (kernel, threads) = $blas"
   case $envs in
+    NPY_DISABLE_CPU_FEATURES=*)
+      on="from numpy._core._multiarray_umath import __cpu_features__ as f
+print(' '.join(g for g in ('X86_V4', 'AVX512_ICL', 'AVX512_SPR') if f.get(g)) or 'none')"
+      here=$($py -c "$on") simd=$(env $envs $py -c "$on")
+      echo "   NumPy's AVX-512 groups on: $here; with the condition: $simd"
+      if [[ $here != *X86_V4* ]]; then
+        echo "   this CPU has no AVX-512: NumPy already runs the other loops; condition not needed"
+        summary+=("$label: not needed (no AVX-512 here)"); continue
+      fi
+      if [ "$simd" != none ]; then
+        echo "   NumPy did not turn X86_V4 off: condition not checked"; failed=1
+        summary+=("$label: NOT APPLIED ($simd)"); continue
+      fi ;;
     OPENBLAS_CORETYPE=*) want=${envs#OPENBLAS_CORETYPE=}
       [ "$want" = Prescott ] && want=Katmai   # OpenBLAS names its Prescott kernel Katmai
       if [[ $blas != *"'$want'"* ]]; then

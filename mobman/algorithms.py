@@ -1,4 +1,4 @@
-"""Motion planning by theta-flows, equations (15)-(30): the driver :func:`plan`.
+"""Motion planning by theta-flows, equations (15)-(30): the driver :func:`~mobman.plan`.
 
 An algorithm is a gain G(p) of :mod:`mobman.gains` (the table
 :data:`ALGORITHMS`); its theta-flow
@@ -25,7 +25,7 @@ from .gains import (ALGORITHMS, DAMPING, DAMPING_THRESHOLD, PAPER_ALGORITHMS,
                     Gain, damped_gain, damping_factor, dexterity_gradient)
 from .guard import check_mode
 from .kinematics import EndogenousKinematics, check_real
-from .problem import THETA_MAX, Problem
+from .problem import THETA_MAX, Problem, check_scene_and_cost
 from .status import MESSAGES, Status
 from .steppers import FLOW_ATOL, FLOW_RTOL, METHODS, Stepper
 
@@ -160,18 +160,6 @@ def _split_options(options, gain_cls, stepper_cls, algorithm, method):
     return mine["algorithm"][1], mine["method"][1]
 
 
-def _check_scene_cost(kin, p0, scene, cost):
-    """The thin form's scene and cost, checked as a Problem checks them."""
-    from .costs import resolve
-    from .scene import check_scene
-    if check_scene(scene, none="no scene") is not None:
-        scene.check_start(kin.q0)
-    cost = resolve(cost, scene)
-    if cost is not None:
-        cost.check_start(kin, p0)
-    return scene, cost
-
-
 def _closest(kin, p, scene):
     """The name of the obstacle of the final motion's closest approach."""
     q = kin.session().evaluate(p, derivatives=False).q
@@ -299,7 +287,8 @@ def plan(kin, p0=None, yd=None, algorithm="pinv", gamma=None, tol=None,
         _check_arguments(kin, p0, yd, gamma, tol, theta_max, max_steps,
                          max_evaluations)
     if problem is None:
-        scene, cost = _check_scene_cost(kin, p0, scene, cost)
+        scene, cost = check_scene_and_cost(scene, cost, kin.q0, p0,
+                                           lambda: kin)
     if cost is not None:
         options = {**options, "cost": cost}
         if scene is None:

@@ -30,7 +30,7 @@ from .tables import (BATCH, PRESENTATIONAL, WRITE_DIR_VARIABLE, _jsonable,
 __all__ = ["sweep", "run_cached", "polar_grid", "fingerprint", "source_files",
            "run_batch", "BATCH", "ATLAS_OPTIONS", "COLUMNS", "DTYPES",
            "PRESENTATIONAL", "WRITE_DIR_VARIABLE", "MAX_RUNS", "check_size",
-           "problem_builder", "NotRun", "NOT_RUN"]
+           "problem_builder", "NotRun", "NOT_RUN", "rerun"]
 
 #: The atlas integrates the flows with the exponential stepper (see
 #: mobman.steppers): an order of magnitude fewer Jacobians than RK45 for
@@ -280,3 +280,61 @@ def sweep(radii, angles, headings=(0.0,), algorithms=paper.ALGORITHMS,
     return run_cached(run_batch, tasks, settings, columns, dtypes,
                       name="atlas", executor=executor, progress=progress,
                       cache_dir=cache_dir)
+
+
+def rerun(table, executor=None, progress=False, cache_dir=None, **options):
+    """The runs of some rows of an atlas table again, with other plan options.
+
+    ``atlas.rerun(failing, method="RK45")`` runs each row's start and
+    algorithm again on the sweep's problem (its parameters, kept in
+    ``table.attrs``, as every row selection of a sweep keeps them), with
+    :func:`mobman.plan`'s `options` in place of the sweep's: a check of
+    the sweep's outcomes by another integrator, say.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        Rows of a table of :func:`sweep` (a selection of them: the
+        failures of one algorithm at one heading, say), in any order; a
+        row without a run (status :data:`NOT_RUN`) is refused.
+    executor, progress, cache_dir :
+        As for :func:`sweep`: the table of reruns is cached like a sweep's
+        (its key holds the sweep's parameters, these rows and `options`).
+    **options :
+        Options of :func:`mobman.plan` for the reruns; none gives plan's
+        defaults (``method="RK45"``). Checked at the first row before any
+        run is sent to a worker.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per row of `table`, in its order, columns :data:`COLUMNS`
+        (and ``clearance`` in a scene), ``attrs`` as for :func:`sweep`.
+    """
+    import pandas as pd
+    if not isinstance(table, pd.DataFrame):
+        raise ValueError("table must be rows of an atlas table (a DataFrame), "
+                         f"got {type(table).__name__}")
+    params = table.attrs.get("parameters")
+    if not isinstance(params, dict) or "options" not in params:
+        raise ValueError("table must be rows of a table of atlas.sweep (its "
+                         "attrs['parameters'] say which problem it ran); "
+                         "these rows have none")
+    if not len(table):
+        raise ValueError("table must have at least one row to run again")
+    check_executor(executor)
+    if (table.status == NOT_RUN).any():
+        raise ValueError("table has rows without a run (status NOT_RUN); "
+                         "leave them out")
+    settings = {k: v for k, v in params.items() if k != "code"}
+    settings["options"] = dict(options)
+    tasks = [(float(r.radius), float(r.angle), float(r.heading), str(r.algorithm))
+             for r in table.itertuples()]
+    algorithms = list(dict.fromkeys(t[3] for t in tasks))
+    first = problem_builder(settings)(*tasks[0][:3])
+    _check_options(settings["options"], algorithms, first)
+    columns, dtypes = ((COLUMNS, DTYPES) if first.scene is None else
+                       (COLUMNS + ["clearance"], {**DTYPES, "clearance": float}))
+    return run_cached(run_batch, tasks, settings, columns, dtypes,
+                      name="atlas-rerun", executor=executor,
+                      progress=progress, cache_dir=cache_dir)

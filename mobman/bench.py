@@ -40,7 +40,8 @@ __all__ = ["jacobian_benchmark", "plan_benchmark", "runs_benchmark",
            "report", "reference_jacobian", "Reference", "scaling_report",
            "harmonics_scaling", "grid_scaling", "worker_scaling",
            "arm_benchmark", "arm_lines", "random_starts", "controller_changes",
-           "PLAN_GRID", "SCALING_GRIDS"]
+           "PLAN_GRID", "SCALING_GRIDS", "RANDOM_STARTS", "RANDOM_SEED",
+           "RANDOM_HEADINGS"]
 
 #: Configurations at which the Jacobians are timed and compared.
 BENCH_POINTS = 8
@@ -368,7 +369,7 @@ def plan_benchmark(grid=None, rounds=3, problem=None, random=RANDOM_STARTS,
     The unit is one :func:`reference_jacobian` (a plain compiled RK4 of
     the state and its sensitivities, preallocated arrays, called
     directly) at a new configuration, timed side by side with the plans,
-    in CPU time: each algorithm's plans, then the units (:func:`_units`),
+    in CPU time: each algorithm's plans, then the units (``_units``),
     so that a busy machine slows both alike; the cost is the median over
     `rounds`. The kernel's share is the time of the bare kernel calls
     the plans made (``njev`` with sensitivities, ``nfev`` state-only),

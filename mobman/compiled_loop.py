@@ -3,7 +3,7 @@
 :func:`mobman.plan` with ``method="exponential"`` spends about half of its
 time in the Python around the kernel (the flow, the frozen gain, the
 driver's checks). For the common case this module runs the driver loop and
-the step as one compiled function (:mod:`mobman.loop_template`), with the
+the step as one compiled function (``mobman/loop_template.py``), with the
 same operations in the same order on the same compiled functions, so a
 run's numbers are the Python path's bit for bit
 (``tests/test_compiled_loop.py`` compares every history, status and
@@ -38,9 +38,12 @@ Hand-over
     spent, a trial point equal to one the flow keeps) it returns the run's
     state, and :func:`mobman.plan` goes on in Python from there (the
     Python step computes the same numbers, so its message and counters are
-    the Python path's); after the step that crosses tol it returns too, and
-    the crossing search (once per run) is Python's. An arithmetic error
-    inside the model is the Python path from the run's start.
+    the Python path's). The step that crosses tol is cut back to the
+    crossing in the loop as well (the same search, with the same
+    logarithm); when the search meets one of these cases, the loop
+    returns and the Python path searches again from the step's end. An
+    arithmetic error inside the model is the Python path from the run's
+    start.
 
 Caches are conveniences: a loop module that cannot be written, read or
 compiled is a :class:`~mobman.errors.CacheWarning` and the Python path.
@@ -189,7 +192,7 @@ def _source(kin, kernel_name, where):
 
 def _key(source, fns):
     """SHA-256 over the source and everything the functions reach
-    (:func:`mobman.kernel._reached`), with the versions."""
+    (``mobman.kernel._reached``), with the versions."""
     h = hashlib.sha256(source.encode())
     h.update(_kernel._versions())
     seen_fns, seen_modules = set(), set()
@@ -392,7 +395,8 @@ def advance(flow, stepper, tol, stalled, max_steps):
             (steppers.EXP_RTOL, steppers.EXP_LIKELY, steppers.EXP_TARGET,
              steppers.EXP_MIN_FACTOR, steppers.EXP_MAX_FACTOR,
              steppers.EXP_SHRINK, steppers.EXP_GROW,
-             jacobian.SINGULAR_THRESHOLD),
+             jacobian.SINGULAR_THRESHOLD,
+             float(steppers.CROSSING_ITERATIONS), steppers.CROSSING_RTOL),
             algorithm, stepper.controller == "doubling")
     except (ArithmeticError, np.linalg.LinAlgError):
         return None, False      # the model's error: the Python path's

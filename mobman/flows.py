@@ -140,8 +140,8 @@ class ThetaFlow:
     Parameters
     ----------
     kin : EndogenousKinematics
-        Evaluated through :meth:`EndogenousKinematics.evaluate` on a
-        :meth:`~EndogenousKinematics.session` of it (``flow.kin``), which
+        Evaluated through :meth:`mobman.EndogenousKinematics.evaluate`
+        on a :meth:`~mobman.EndogenousKinematics.session` of it (``flow.kin``), which
         leaves its own memo and counters alone.
     yd : ndarray, shape (r,)
         Goal.

@@ -22,7 +22,7 @@ The debug mode (:func:`check_mode`: ``plan(..., check=True)`` or the
 environment variable ``MOBMAN_CHECK_MODELS=all``) goes further: during a
 run, every call of a user's model function is made as checked Python
 (:func:`checked_call`), the platform integrated by :class:`CheckedKernel`
-(the RK4 of :mod:`mobman.kernel_template`, in NumPy).
+(the RK4 of ``mobman/kernel_template.py``, in NumPy).
 """
 
 import os
@@ -303,7 +303,7 @@ def derivative_points(sizes, signed=()):
 
 
 def central_differences(f, args, wrt):
-    """d f(*args) / d args[wrt] by central differences, with the values.
+    """``d f(*args) / d args[wrt]`` by central differences, with the values.
 
     Parameters
     ----------
@@ -470,7 +470,7 @@ def checked_call(fn, name, n_inputs=3):
 
 
 class CheckedKernel:
-    """The RK4 kernel of :mod:`mobman.kernel_template` in NumPy, checked.
+    """The RK4 kernel of ``mobman/kernel_template.py`` in NumPy, checked.
 
     Same stages and results (to rounding) as the compiled kernel, with
     every call of the platform's ``fields`` made by :func:`checked_call`.

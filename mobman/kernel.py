@@ -1,6 +1,6 @@
 """The compiled integration kernel, bound to a platform.
 
-:func:`rk4_for` returns the RK4 kernel of :mod:`mobman.kernel_template`
+:func:`rk4_for` returns the RK4 kernel of ``mobman/kernel_template.py``
 specialised to one platform's ``fields`` function: one compiled kernel per
 model (its sizes n and m are compile-time constants; the number of basis
 functions is read from the arguments). numba caches compiled code per
@@ -60,7 +60,8 @@ from .errors import CacheWarning
 from .errors import one_line as _one_line
 from .io import check_writable, write_bytes
 
-__all__ = ["rk4_for", "cache_dir", "kernel_key", "guarded_cache"]
+__all__ = ["rk4_for", "cache_dir", "kernel_key", "guarded_cache",
+           "sparsity", "SPECIALISE_NB", "SPARSITY_SAMPLES"]
 
 _TEMPLATE = Path(__file__).with_name("kernel_template.py")
 _MARKER = "# MOBMAN-KERNEL-START"
@@ -298,7 +299,7 @@ def kernel_key(fields, n, m, nb=0, pattern=None):
     -------
     str
         SHA-256 over the generated source, the versions of mobman, numba,
-        NumPy and Python, and (see :func:`_reached`) the source of every
+        NumPy and Python, and (see ``_reached``) the source of every
         module whose functions `fields` calls, directly or through module
         attributes (``helpers.scale()``), and the values of the globals and
         module attributes they read. Raises ``OSError`` when a source is
@@ -607,7 +608,7 @@ def rk4_for(platform, nb):
         ``rk4_sensitivities``, the adjoint sweep's (``rk4_tape``,
         ``rk4_costates``, and on the platform's :func:`sparsity` pattern
         ``rk4_sparse_tape``, ``rk4_sparse_costates``); see
-        :mod:`mobman.kernel_template`.
+        ``mobman/kernel_template.py``.
     """
     fields = platform.fields
     sizes = (platform.n, platform.m, int(nb) if SPECIALISE_NB else 0,

@@ -548,7 +548,7 @@ class EndogenousKinematics:
         G = sum_k W[k] dq_k/dlam, the exact derivative of the RK4 nodes
         q_0 .. q_steps of the computed motion, from one forward pass that
         keeps the tape (``rk4_tape``) and one backward sweep
-        (``rk4_costates``) of :mod:`mobman.kernel_template`; no
+        (``rk4_costates``) of ``mobman/kernel_template.py``; no
         sensitivities (5) are formed. It counts as one Jacobian evaluation
         (:attr:`njev`) and leaves the kept evaluation alone.
 

@@ -20,12 +20,15 @@ the same operations in the same order on the same compiled functions
 :func:`mobman.steppers._eig_move`, :func:`mobman.jacobian.
 compiled_dexterity`), with NumPy's eigenvector layout, so that a run gives
 the Python path's numbers bit for bit (``tests/test_compiled_loop.py``
-compares every history). It leaves everything that is not the common
+compares every history). The step that crosses tol is cut back to the
+crossing by :func:`_crossing`, :func:`mobman.steppers.search_crossing`
+with the same logarithm. It leaves everything that is not the common
 case to the Python path: it returns, with the run's state, at the start of
 any step that would fail (a singular configuration, a value that is not
 finite, a step below the floor, the evaluation budget spent, a trial point
-equal to a point the Python flow keeps) and after the step that crosses
-tol (the crossing search, one per run, stays in Python).
+equal to a point the Python flow keeps) and, after the step that crosses
+tol, when the crossing search meets any of these (the Python path then
+searches again from the step's end).
 """
 
 import math
@@ -67,6 +70,61 @@ def _factor(ratio, most, target, least):
 
 
 @numba.njit(cache=CACHE)
+def _log(x):
+    """:func:`mobman.steppers.crossing_log`."""
+    return math.log(x) if x > 0.0 else -math.inf
+
+
+@numba.njit(cache=CACHE)
+def _crossing(c, q0, phi, hs, m, nb, ap, yd, nu, start_p, G, V, lam, ve,
+              gamma, step_h, err_lo, err_hi, tol, iterations, accuracy,
+              last):
+    """:meth:`mobman.steppers.Exponential.crossing` on the step from
+    start_p (its frozen flow G, V, lam, ve) of length step_h.
+
+    ``last`` is the step's end, the point both the Python flow and its
+    kinematics keep. Returns (ok, s, p(s), nfev): ok False when the
+    search met what the Python path does otherwise (a point that is not
+    finite, one it keeps, an output that is not finite); its counters are
+    then the caller's to undo.
+    """
+    lo, hi = 0.0, step_h
+    f_lo, f_hi = _log(err_lo / tol), _log(err_hi / tol)
+    side, width = 0, 1e-12 * (hi - lo)
+    nfev = 0
+    last_any = last
+    for _ in range(iterations):
+        if f_hi > -accuracy or hi - lo <= width:
+            break
+        s = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
+        if not lo < s < hi:
+            s = 0.5 * (lo + hi)
+        p_s, _, _ = _eig_move(start_p, G, V, lam, ve, gamma * s)
+        if not all_finite(p_s) or equal(p_s, last) or equal(p_s, last_any):
+            return False, s, p_s, nfev
+        lam_s = np.ascontiguousarray(p_s[:nu]).reshape(m, nb)
+        _, _, _, y_s = _evaluate(c, q0, lam_s, phi, hs, p_s, ap, False, nu)
+        nfev += 1
+        last_any = p_s
+        if not all_finite(y_s):
+            return False, s, p_s, nfev
+        e_s = y_s - yd
+        f = _log(math.sqrt(e_s @ e_s) / tol)
+        if f < 0.0:
+            hi, f_hi = s, f
+            if side == -1:
+                f_lo *= 0.5
+            side = -1
+        else:
+            lo, f_lo = s, f
+            if side == 1:
+                f_hi *= 0.5
+            side = 1
+    p_hi, _, _ = _eig_move(start_p, G, V, lam, ve, gamma * hi)
+    return True, hi, p_hi, nfev
+
+
+@numba.njit(cache=CACHE)
 def run(c, q0, phi, hs, m, nb, ap, ep, yd, p, traj, S, J, y, counts,
         state, limits, constants, algorithm, doubling):
     """Run the plan from the evaluated point p until it stops or hands over.
@@ -79,13 +137,13 @@ def run(c, q0, phi, hs, m, nb, ap, ep, yd, p, traj, S, J, y, counts,
     window, stall decrease, the step floor); ``constants`` = the
     exponential stepper's (EXP_RTOL, EXP_LIKELY, EXP_TARGET,
     EXP_MIN_FACTOR, EXP_MAX_FACTOR, EXP_SHRINK, EXP_GROW,
-    SINGULAR_THRESHOLD); ``algorithm`` 0 pinv, 1 extended, 2 adjoint;
+    SINGULAR_THRESHOLD, CROSSING_ITERATIONS, CROSSING_RTOL); ``algorithm`` 0 pinv, 1 extended, 2 adjoint;
     ``doubling`` the doubling controller.
 
     Returns (code, status, rows, w0, scalars, point, start): ``code``
     HANDOVER_ (the next step is Python's), CROSSING_ (the last step ended
-    below tol: the crossing search is Python's) or STOPPED_ (``status``
-    says why); ``rows`` the recorded points (theta, error, dexterity, e,
+    below tol and its crossing search is Python's: :func:`_crossing`
+    could not finish it) or STOPPED_ (``status`` says why); ``rows`` the recorded points (theta, error, dexterity, e,
     p); ``w0`` the first row of the stall window; ``scalars`` (theta, h,
     ratio, h_last, nsteps, njev, nfev, theta_old, step_h, err_old) with
     njev and nfev the integrations done here; ``point`` (p, trajectory,
@@ -94,7 +152,8 @@ def run(c, q0, phi, hs, m, nb, ap, ep, yd, p, traj, S, J, y, counts,
     """
     tol, theta_max, max_steps, max_evals, gamma, window, decrease, floor = \
         limits
-    rtol, likely, target, least, most, shrink, grow, singular = constants
+    (rtol, likely, target, least, most, shrink, grow, singular, iterations,
+     accuracy) = constants
     nu = m * nb
     size = p.size
     theta, hh, ratio, h_last = state
@@ -226,12 +285,32 @@ def run(c, q0, phi, hs, m, nb, ap, ep, yd, p, traj, S, J, y, counts,
         p, traj, S, J, y, e = p_new, t_new, S_new, J_new, y_new, e_new
         err = math.sqrt(e @ e)
         nsteps += 1
-        if err < tol:
-            code = CROSSING_
-            return (code, status, rows[:nrows], w0,
-                    (theta, hh, ratio, h_last, float(nsteps), float(njev),
-                     float(nfev), theta_old, step_h, err_old),
-                    (p, traj, S, J, y), (start_p, G, V, lam, ve))
+        if err < tol:   # cut the step back to the crossing (Stepper._cut)
+            ok, s, p_s, nf = _crossing(
+                c, q0, phi, hs, m, nb, ap, yd, nu, start_p, G, V, lam, ve,
+                gamma, step_h, err_old, err, tol, int(iterations), accuracy,
+                p)
+            if ok and not equal(p_s, p):     # else the step's end, kept
+                if njev0 + njev >= max_evals:
+                    ok = False
+                else:
+                    lam_s = np.ascontiguousarray(p_s[:nu]).reshape(m, nb)
+                    t_s, S_s, J_s, y_s = _evaluate(c, q0, lam_s, phi, hs,
+                                                   p_s, ap, True, nu)
+                    ok = all_finite(y_s) and all_finite(J_s)
+                    if ok:
+                        njev += 1
+                        last = last_any = p_s
+                        p, traj, S, J, y = p_s, t_s, S_s, J_s, y_s
+                        e = y - yd
+                        err = math.sqrt(e @ e)
+            if not ok:  # the Python path searches again from the step's end
+                return (CROSSING_, status, rows[:nrows], w0,
+                        (theta, hh, ratio, h_last, float(nsteps), float(njev),
+                         float(nfev), theta_old, step_h, err_old),
+                        (p, traj, S, J, y), (start_p, G, V, lam, ve))
+            nfev += nf
+            theta = theta_old + s
     return (code, status, rows[:nrows], w0,
             (theta, hh, ratio, h_last, float(nsteps), float(njev),
              float(nfev), theta_old, step_h, err_old),

@@ -221,7 +221,7 @@ class Platform:
         return pts
 
     def check_at(self, q, u, finite=False):
-        """Call `fields` once in checked mode at (q, u); see :func:`guard`."""
+        """Call `fields` once in checked mode at (q, u); see :func:`mobman.guard.guard`."""
         guard(self.fields, "fields", (np.asarray(q, float), np.asarray(u, float),
                                       self.params),
               ((self.n, self.m), (self.n, self.n)), finite)
@@ -307,7 +307,7 @@ class TaskMap:
         object.__setattr__(self, "params", _params(self.params, "params"))
 
     def check_at(self, q, x, finite=False):
-        """Call k, k_q and k_x once in checked mode; see :func:`guard`."""
+        """Call k, k_q and k_x once in checked mode; see :func:`mobman.guard.guard`."""
         q, x = np.asarray(q, float), np.asarray(x, float)
         for name, shape in (("k", (self.r,)), ("k_q", (self.r, q.size)),
                             ("k_x", (self.r, self.p))):

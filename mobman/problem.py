@@ -29,7 +29,7 @@ from .model import MobileManipulator
 from .tasks import PositionTask, Task
 
 __all__ = ["Problem", "polar_start", "builder_spec", "builder_from_spec",
-           "THETA_MAX"]
+           "THETA_MAX", "check_scene_and_cost"]
 
 #: Largest theta integrated before a run is declared not convergent (the
 #: default of :func:`mobman.plan`, re-exported by mobman.algorithms).
@@ -95,6 +95,27 @@ def builder_from_spec(spec):
     module, qualname = spec["builder"].split(":")
     return functools.partial(getattr(importlib.import_module(module), qualname),
                              **spec["options"])
+
+
+def check_scene_and_cost(scene, cost, q0, p0, kinematics):
+    """(scene, cost) of a run from (q0, p0), checked: the one place.
+
+    The scene is a :class:`~mobman.Scene` or None
+    (:func:`mobman.scene.check_scene`) whose obstacles leave the start's
+    footprint at `q0` free (:meth:`mobman.Scene.check_start`); the cost
+    is resolved against it (:func:`mobman.costs.resolve`) and its own
+    condition at p0 holds (``cost.check_start``; ``kinematics()`` gives
+    the kinematics it needs, built only then). A :class:`Problem` checks
+    its fields here, and so does the thin form of :func:`mobman.plan`.
+    """
+    from . import costs
+    from .scene import check_scene
+    if check_scene(scene, none="no scene") is not None:
+        scene.check_start(q0)
+    cost = costs.resolve(cost, scene)
+    if cost is not None:
+        cost.check_start(kinematics(), p0)
+    return scene, cost
 
 
 @dataclass(frozen=True, eq=False)
@@ -191,14 +212,8 @@ class Problem:
         put("gamma", check_positive(self.gamma, "gamma"))
         put("tol", check_positive(self.tol, "tol"))
         put("theta_max", check_positive(self.theta_max, "theta_max"))
-        from . import costs
-        from .scene import check_scene
-        if check_scene(self.scene, none="no scene") is not None:
-            self.scene.check_start(q0)
-        cost = costs.resolve(self.cost, self.scene)
-        put("cost", cost)
-        if cost is not None:
-            cost.check_start(self._kin, p0)
+        put("cost", check_scene_and_cost(self.scene, self.cost, q0, p0,
+                                         lambda: self._kin)[1])
 
     @property
     def yd(self):

@@ -197,7 +197,7 @@ def euler_sweep(steps=EULER_STEPS, starts=tuple(paper.START_POINTS),
     steps : sequence of float
         Positive Euler steps h.
     starts, algorithms : sequence of str
-        Start points of :data:`paper.START_POINTS` (or the labels that
+        Start points of ``mobman.paper.START_POINTS`` (or the labels that
         `problem` takes) and algorithms of :data:`paper.ALGORITHMS`.
     cache_dir : str or Path, optional
         Load the table from (or compute it into) the checked table cache

@@ -1,4 +1,4 @@
-"""How a run ended: the one table of statuses, an :class:`~enum.IntEnum`.
+"""How a run ended: the one table of statuses, an ``enum.IntEnum``.
 
 A :class:`Status` is an integer (``Status.STALLED == 3``), so tables keep
 storing plain integers and old comparisons keep working; readers compare

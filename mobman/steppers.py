@@ -29,7 +29,7 @@ from .status import Status
 
 __all__ = ["Stepper", "ScipyStepper", "Euler", "Exponential", "METHODS",
            "SINGULAR", "UNSTABLE", "STEP_FLOOR", "FLOW_RTOL", "FLOW_ATOL",
-           "search_crossing"]
+           "search_crossing", "crossing_log"]
 
 #: Statuses of a run that met a singular configuration, of a fixed-step
 #: run past its stability limit, of one whose step fell below the floor
@@ -200,8 +200,13 @@ def search_crossing(error, lo, hi, err_lo, err_hi, tol):
     variant of regula falsi on ln(||e|| / tol) stops at a point with
     ||e|| in [tol (1 - CROSSING_RTOL), tol), or after
     CROSSING_ITERATIONS evaluations at the best point below tol.
+
+    The logarithm is the C library's (:func:`crossing_log`), as in the
+    compiled plan loop (``mobman/loop_template.py``), which runs this
+    search too: NumPy's own ``log`` differs from it in the last bit for
+    about one argument in ten thousand on a machine with AVX-512.
     """
-    f_lo, f_hi = np.log(err_lo / tol), np.log(err_hi / tol)
+    f_lo, f_hi = crossing_log(err_lo / tol), crossing_log(err_hi / tol)
     side, width = 0, 1e-12 * (hi - lo)
     for _ in range(CROSSING_ITERATIONS):
         if f_hi > -CROSSING_RTOL or hi - lo <= width:
@@ -209,7 +214,7 @@ def search_crossing(error, lo, hi, err_lo, err_hi, tol):
         s = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
         if not lo < s < hi:
             s = 0.5 * (lo + hi)
-        f = np.log(error(s) / tol)
+        f = crossing_log(error(s) / tol)
         if f < 0.0:
             hi, f_hi = s, f
             if side == -1:
@@ -221,6 +226,12 @@ def search_crossing(error, lo, hi, err_lo, err_hi, tol):
                 f_hi *= 0.5
             side = 1
     return hi
+
+
+
+def crossing_log(x):
+    """ln x of :func:`search_crossing`: the C library's, -inf at 0."""
+    return math.log(x) if x > 0.0 else -math.inf
 
 
 class ScipyStepper(Stepper):
@@ -420,10 +431,16 @@ class Exponential(Stepper):
         self.theta, self.p = self.theta + h, self.point.p
 
     def crossing(self, tol):
-        s = search_crossing(
-            lambda s: np.linalg.norm(self.flow.error(self._move(s)[0])),
-            0.0, self.step_h, self.err_old, self.point.err, tol)
+        s = search_crossing(lambda s: _norm(self.flow.error(self._move(s)[0])),
+                            0.0, self.step_h, self.err_old, self.point.err,
+                            tol)
         return self.theta_old + s, self._move(s)[0]
+
+
+def _norm(e):
+    """||e|| as :class:`mobman.flows.FlowPoint` computes it (and the
+    compiled loop)."""
+    return math.sqrt(e @ e)
 
 
 def _factor(ratio, most):

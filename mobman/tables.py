@@ -1,4 +1,4 @@
-"""Cached tables of independent runs: :func:`run_cached`.
+"""Cached tables of independent runs: :func:`~mobman.tables.run_cached`.
 
 A grid of independent runs (the convergence atlas of :mod:`mobman.atlas`,
 the peers' grids) is a list of JSON-able tasks, a module-level worker that

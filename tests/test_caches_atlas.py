@@ -268,3 +268,40 @@ def test_sweep_table_keeps_its_parameters(tmp_path):
         "harmonics", "options", "code"]
     assert table.dtypes.converged == bool and len(table) == 2
     assert pd.api.types.is_integer_dtype(table.njev)
+
+
+def test_rerun_runs_rows_of_a_sweep_again_with_other_options(tmp_path):
+    from mobman import paper, plan
+    table = atlas.sweep([2.0, 6.0], [0.5, 2.5], algorithms=("pinv", "adjoint"),
+                        executor=cf.ThreadPoolExecutor(1), progress=False)
+    rows = table[table.algorithm == "adjoint"].iloc[::-1]     # any order
+    assert rows.attrs["parameters"] == table.attrs["parameters"]
+    again = atlas.rerun(rows, executor=cf.ThreadPoolExecutor(1), cache_dir=tmp_path,
+                        method="RK45")
+    assert list(again.columns) == atlas.COLUMNS and len(again) == len(rows)
+    for r, a in zip(rows.itertuples(), again.itertuples()):
+        ref = plan(paper.polar_problem(r.radius, r.angle, r.heading),
+                   algorithm=r.algorithm, method="RK45")
+        assert (a.radius, a.angle, a.heading, a.algorithm) == (r.radius, r.angle,
+                                                              r.heading, r.algorithm)
+        assert (a.theta, a.status, a.njev) == (ref.theta, int(ref.status), ref.njev)
+    # cached like a sweep: the same call reloads it; other options are another table
+    assert not again.attrs["loaded"]
+    assert atlas.rerun(rows, executor=NoWork(), cache_dir=tmp_path,
+                       method="RK45").attrs["loaded"]
+    assert len(list(tmp_path.glob("atlas-rerun-*.csv"))) == 1
+
+
+@pytest.mark.parametrize("rows, options, match", [
+    (lambda t: pd.DataFrame(t), {}, r"attrs\['parameters'\]"),
+    (lambda t: t.iloc[:0], {}, "at least one row"),
+    (lambda t: t.assign(status=atlas.NOT_RUN), {}, "NOT_RUN"),
+    (lambda t: t, {"method": "rk4"}, "unknown method 'rk4'"),
+    (lambda t: t, {"frobnicate": 1}, "unknown option .*'frobnicate'"),
+    (lambda t: [1, 2], {}, "must be rows of an atlas table"),
+])
+def test_rerun_refuses_what_it_cannot_run(rows, options, match):
+    table = atlas.sweep([2.0], [0.5], algorithms=("pinv",),
+                        executor=cf.ThreadPoolExecutor(1), progress=False)
+    with pytest.raises(ValueError, match=match):
+        atlas.rerun(rows(table), executor=NoWork(), **options)

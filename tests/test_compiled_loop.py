@@ -123,6 +123,56 @@ def test_a_singular_gain_is_handed_to_the_python_path(monkeypatch):
     assert used == [False, True]
 
 
+def _count_crossings(monkeypatch):
+    """Record the Python crossing searches (Exponential.crossing calls)."""
+    calls = []
+    original = steppers.Exponential.crossing
+
+    def counted(self, tol):
+        calls.append(self.theta)
+        return original(self, tol)
+    monkeypatch.setattr(steppers.Exponential, "crossing", counted)
+    return calls
+
+
+@pytest.mark.parametrize("algorithm", paper.ALGORITHMS)
+def test_the_loop_cuts_the_step_back_to_the_crossing_itself(algorithm,
+                                                            monkeypatch):
+    used, calls = _spy(monkeypatch), _count_crossings(monkeypatch)
+    converged = 0
+    for start in STARTS:
+        problem = paper.polar_problem(*start)
+        before = len(calls)
+        with compiled_loop.python_path():
+            ref = plan(problem, algorithm=algorithm, **EXP)
+        searched = len(calls) - before
+        got = plan(problem, algorithm=algorithm, **EXP)
+        _same(ref, got)
+        assert len(calls) == before + searched   # none on the loop
+        if ref.success:
+            converged += 1
+            assert searched == 1 and got.error < problem.tol
+    assert converged >= len(STARTS) // 2
+    assert used == [False, True] * len(STARTS)
+
+
+def test_a_crossing_over_the_budget_is_the_python_paths_search(monkeypatch):
+    # the budget ends one Jacobian short of the crossing's: the loop's
+    # search cannot evaluate the crossing, hands the step back, and the
+    # Python path's search meets the budget too and keeps the step's end
+    problem = paper.problem("P")
+    with compiled_loop.python_path():
+        full = plan(problem, algorithm="pinv", **EXP)
+    assert full.success
+    used, calls = _spy(monkeypatch), _count_crossings(monkeypatch)
+    ref, got = _both(problem, algorithm="pinv",
+                     max_evaluations=full.njev - 1, **EXP)
+    _same(ref, got)
+    assert got.success and got.njev == full.njev - 1
+    assert got.theta > full.theta        # the step's end, past the crossing
+    assert used == [False, True] and len(calls) == 2   # both paths searched
+
+
 @pytest.mark.parametrize("algorithm", paper.ALGORITHMS)
 def test_a_hand_over_mid_run_and_the_python_path_goes_on(algorithm,
                                                          monkeypatch):

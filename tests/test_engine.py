@@ -2,6 +2,8 @@
 bounded work, the extension contract (a new stepper and a new gain
 through the public base classes), and a plan that leaves kin alone."""
 
+import math
+
 import numpy as np
 import pytest
 
@@ -9,7 +11,7 @@ from mobman import EndogenousKinematics, paper, plan
 from mobman.algorithms import ALGORITHMS, MESSAGES, METHODS
 from mobman.gains import Gain
 from mobman.model import MobileManipulator, TaskMap, kinematic_car, rtr_arm
-from mobman.steppers import Stepper, search_crossing
+from mobman.steppers import Stepper, crossing_log, search_crossing
 
 P0 = paper.initial_configuration()
 
@@ -210,6 +212,20 @@ def test_crossing_search_is_first_point_below_tol():
     s = search_crossing(lambda s: np.exp(-s),
                         0.0, 10.0, 1.0, np.exp(-10.0), 0.01)
     assert np.exp(-s) < 0.01 and s == pytest.approx(np.log(100), rel=1e-3)
+
+
+def test_crossing_search_takes_an_exact_zero_and_the_c_librarys_log():
+    # an error that is exactly 0 below the crossing: ln 0 is -inf, not a
+    # ValueError, and the search still ends below tol
+    def err(s):
+        return 0.0 if s > 1.0 else 1.0
+    s = search_crossing(err, 0.0, 10.0, 1.0, 0.0, 0.01)
+    assert err(s) < 0.01 and 1.0 < s < 10.0
+    assert crossing_log(0.0) == -math.inf
+    # the C library's log, the compiled loop's (NumPy's differs in the
+    # last bit for about 1 argument in 10^4 on a machine with AVX-512)
+    x = np.exp(np.random.default_rng(0).uniform(-30.0, 30.0, 2000))
+    assert all(crossing_log(float(v)) == math.log(float(v)) for v in x)
 
 
 def test_exponential_stepper_serves_the_nullspace_term():

@@ -361,3 +361,37 @@ def test_evaluate_checks_what_it_is_given():
         with pytest.raises(ValueError, match=match):
             kin.evaluate(bad)
     assert kin.evaluate(list(P0)).J.shape == (3, 13)
+
+
+def test_scene_and_cost_are_checked_in_one_place():
+    from mobman.problem import check_scene_and_cost
+    from mobman.scene import Scene, paper_scene
+    pr = paper.problem("P")
+    built = []
+
+    def kinematics():
+        built.append(True)
+        return pr.kinematics()
+    # no cost: the kinematics is not built
+    assert check_scene_and_cost(None, None, pr.q0, pr.p0, kinematics) \
+        == (None, None)
+    scene = paper_scene()
+    assert check_scene_and_cost(scene, None, pr.q0, pr.p0, kinematics) \
+        == (scene, None) and not built
+    # a cost is resolved against the scene and checked at the start
+    got, cost = check_scene_and_cost(scene, "obstacles", pr.q0, pr.p0,
+                                     kinematics)
+    assert got is scene and cost.scene is scene and built == [True]
+    # the start footprint inside an obstacle, and a wrong scene: the same
+    # messages from a Problem and from plan's thin form
+    blocked = Scene(circles=[(float(pr.q0[0]), float(pr.q0[1]), 0.2)])
+    for bad, match in ((blocked, r"^circles\[0\] .* overlaps the start "
+                                 r"footprint"),
+                       ("paper", r"^scene must be a mobman\.Scene or None, "
+                                 r"got str$")):
+        with pytest.raises(ValueError, match=match):
+            check_scene_and_cost(bad, None, pr.q0, pr.p0, kinematics)
+        with pytest.raises(ValueError, match=match):
+            pr.replace(scene=bad)
+        with pytest.raises(ValueError, match=match):
+            plan(pr.kinematics(), pr.p0, pr.yd, scene=bad)

@@ -548,6 +548,43 @@ def test_scene_panels_puts_the_legend_in_the_empty_cell_and_scales_its_labels():
     assert names and names[0].get_fontsize() == pytest.approx(PANEL_FONT_SIZE * 0.694, rel=1e-2)
 
 
+def _label_boxes(fig):
+    """(axes box, clearance label boxes) per axes of a laid-out `fig`."""
+    from mobman.figures.scene import LABEL_GID
+    fig.draw_without_rendering()
+    return [(ax.get_window_extent(),
+             [t.get_window_extent() for t in ax.texts if t.get_gid() == LABEL_GID])
+            for ax in fig.axes]
+
+
+def _apart_and_inside(frame, boxes):
+    return (all(not a.overlaps(b) for i, a in enumerate(boxes) for b in boxes[i + 1:])
+            and all(frame.x0 <= b.x0 and b.x1 <= frame.x1 and frame.y0 <= b.y0
+                    and b.y1 <= frame.y1 for b in boxes))
+
+
+def test_clearance_labels_keep_apart_and_inside_their_axes():
+    from mobman.figures import scene_panels, separate_labels
+    # two paths pass over one circle a little apart: two closest approaches
+    # farther apart than the footprint, two labels set off upwards, side
+    # by side
+    s = Scene(circles=[(0.0, 0.0, 1.0)], footprint=0.2)
+    x = np.linspace(-3.0, 3.0, 61)
+    paths = {"a": np.column_stack([x, 1.35 + 0.3 * (x + 0.4) ** 2]),
+             "b": np.column_stack([x, 1.35 + 0.3 * (x - 0.4) ** 2])}
+    fig = Figure(figsize=(7.0, 4.0), layout="constrained")
+    scene_figure(s, paths, ax=fig.add_subplot(), legend=False)   # axes of one's own
+    ((frame, boxes),) = _label_boxes(fig)
+    assert len(boxes) == 2 and boxes[0].overlaps(boxes[1])       # the case
+    assert separate_labels(fig) >= 1
+    ((frame, boxes),) = _label_boxes(fig)
+    assert len(boxes) == 2 and _apart_and_inside(frame, boxes)
+    # a figure of scene_figure's own, and scene_panels, separate them
+    for fig in (scene_figure(s, paths), scene_panels(s, {"P": paths, "Q": paths})):
+        laid = [(f, b) for f, b in _label_boxes(fig) if b]
+        assert laid and all(_apart_and_inside(f, b) for f, b in laid)
+
+
 # --- check_scene: the one check of a scene argument -------------------------
 
 @pytest.mark.parametrize("none, expected", [("no scene", None), ("paper", paper_scene())])

@@ -31,7 +31,8 @@ from .paper_figures import (CAPTIONS, coinciding, convergence_figure,
 from .peers import peer_motions_figure, success_maps_figure  # noqa: F401
 from .robot import robot_motion_figure, robot_snapshots  # noqa: F401
 from .routes import jacobian_routes_figure  # noqa: F401
-from .scene import atlas_maps, draw_scene, scene_figure, scene_panels  # noqa: F401
+from .scene import (atlas_maps, draw_scene, scene_figure,  # noqa: F401
+                    scene_panels, separate_labels)
 from .sections import (basis_figure, dexterity_figure, harmonics_figure,
                        lyapunov_figure, motions_figure, steps_figure)
 
@@ -42,4 +43,5 @@ __all__ = ["draw_robot", "robot_figure", "paths_figure", "convergence_figure",
            "basis_figure", "motions_figure", "steps_figure",
            "harmonics_figure", "dexterity_figure", "lyapunov_figure",
            "robot_motion_figure", "robot_snapshots", "jacobian_routes_figure",
-           "scene_figure", "atlas_maps", "draw_scene"]
+           "scene_figure", "atlas_maps", "draw_scene", "scene_panels",
+           "separate_labels", "peer_motions_figure", "success_maps_figure"]

@@ -20,9 +20,9 @@ GOAL_LABEL = "end-effector goal $y_d$, seen from above"
 def success_maps_figure(maps, title=None):
     """Polar success maps, one per method, on the same grid of starts.
 
-    At most :data:`MAPS_PER_ROW` maps a row, so that the maps and their
-    labels stay legible at the book's width; the paper's starts P, Q, R
-    are marked.
+    At most ``MAPS_PER_ROW`` maps a row, so that the
+    maps and their labels stay legible at the book's width; the paper's
+    starts P, Q, R are marked.
 
     Parameters
     ----------

@@ -9,8 +9,8 @@ from matplotlib.path import Path
 from ..scene import check_scene
 from ._base import DPI, XLABEL, YLABEL, _new
 
-__all__ = ["scene_figure", "scene_panels", "atlas_maps", "draw_scene",
-           "OUTCOME_STYLES"]
+__all__ = ["scene_figure", "scene_panels", "separate_labels", "atlas_maps",
+           "draw_scene", "OUTCOME_STYLES"]
 
 #: Colours of the obstacles (face, edge).
 OBSTACLE_FACE, OBSTACLE_EDGE = "0.72", "0.25"
@@ -24,6 +24,8 @@ Z_OBSTACLE, Z_SWEPT, Z_PATH, Z_MARK = 3, 1, 4, 6
 WINDOW_MARGIN = 0.4
 #: Distance (points) of a clearance label from its closest approach.
 LABEL_OFFSET = 16
+#: The gid of a clearance label (:func:`separate_labels` finds them by it).
+LABEL_GID = "mobman-clearance"
 
 
 def _paths(paths):
@@ -103,10 +105,12 @@ def scene_figure(scene, paths=None, ax=None, segments=True, goal=(0.0, 0.0),
         Planar positions of the platform (e.g. the columns ``q1, q2`` of a
         result's trajectory, one row per RK4 node).
     ax : matplotlib.axes.Axes, optional
-        Axes to draw into (default: a new figure).
+        Axes to draw into (default: a new figure, whose clearance labels
+        :func:`separate_labels` keeps apart; with axes of your own, call
+        it once the figure is complete).
     segments : bool
         Closest approach over the straight segments between the nodes
-        (:meth:`Scene.clearance`), rather than at the nodes only.
+        (:meth:`mobman.Scene.clearance`), rather than at the nodes only.
     goal : (float, float) or None
         Where to draw the goal's projection (a cross).
     title : str, optional
@@ -131,7 +135,9 @@ def scene_figure(scene, paths=None, ax=None, segments=True, goal=(0.0, 0.0),
     if ax is None:
         ratio = np.clip((hi[1] - lo[1]) / (hi[0] - lo[0]), 0.4, 1.6)
         fig, (ax,) = _new(width=7.0, height=4.4 * ratio + 1.0)
+        own = True
     else:
+        own = False
         fig = ax.figure
     _draw_obstacles(ax, scene)
     groups = []     # closest approaches near each other share one label
@@ -168,6 +174,8 @@ def scene_figure(scene, paths=None, ax=None, segments=True, goal=(0.0, 0.0),
     if legend:
         ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0),
                   fontsize="x-small", frameon=False)
+    if own:
+        separate_labels(fig)
     return fig
 
 
@@ -204,13 +212,57 @@ def _label(ax, scene, group):
     away = c.xy - centre
     norm = np.hypot(*away)
     away = away / norm if norm > 1e-9 else np.array([0.0, -1.0])
-    ax.annotate(f"clearance {', '.join(values)}\n({c.name})", c.xy,
-                xytext=tuple(LABEL_OFFSET * away), textcoords="offset points",
-                ha="left" if away[0] > 0.3 else "right" if away[0] < -0.3
-                else "center", va="bottom" if away[1] > 0.3 else "top"
-                if away[1] < -0.3 else "center", fontsize="x-small",
-                color=colour, zorder=Z_MARK + 1,
-                bbox=dict(fc="white", ec="none", alpha=0.75, pad=1))
+    label = ax.annotate(f"clearance {', '.join(values)}\n({c.name})", c.xy,
+                        xytext=(0.0, 0.0), textcoords="offset points",
+                        fontsize="x-small",
+                        color=colour, zorder=Z_MARK + 1, gid=LABEL_GID,
+                        bbox=dict(fc="white", ec="none", alpha=0.75, pad=1))
+    _offset(label, away)
+
+
+def _offset(label, away):
+    """Set `label` off its point by LABEL_OFFSET along the unit vector
+    `away`, aligned so that it extends away from the point."""
+    label.xyann = tuple(LABEL_OFFSET * away)
+    label.set_horizontalalignment("left" if away[0] > 0.3 else "right"
+                                  if away[0] < -0.3 else "center")
+    label.set_verticalalignment("bottom" if away[1] > 0.3 else "top"
+                                if away[1] < -0.3 else "center")
+
+
+def separate_labels(fig):
+    """Move clearance labels that overlap an earlier label of their axes,
+    or reach past the axes, to another side of their point.
+
+    Run once the figure is laid out (it lays it out first): each label
+    tries its own side, then mirrored left-right, up-down and both, and
+    takes the first placement inside the axes that overlaps no label
+    placed before it (none fits: its own side). :func:`scene_figure` (on
+    a figure of its own) and :func:`scene_panels` call it; a caller who
+    draws a scene into axes of their own calls it when their figure is
+    complete. Returns the number of labels moved.
+    """
+    fig.draw_without_rendering()
+    moved = 0
+    for ax in fig.axes:
+        frame = ax.get_window_extent()
+        placed = []
+        for label in [t for t in ax.texts if t.get_gid() == LABEL_GID]:
+            away = np.array(label.xyann, dtype=float) / LABEL_OFFSET
+            for k, (sx, sy) in enumerate(((1, 1), (-1, 1), (1, -1),
+                                          (-1, -1))):
+                _offset(label, away * (sx, sy))
+                box = label.get_window_extent()
+                inside = (box.x0 >= frame.x0 and box.x1 <= frame.x1
+                          and box.y0 >= frame.y0 and box.y1 <= frame.y1)
+                if inside and not any(box.overlaps(b) for b in placed):
+                    moved += k > 0
+                    break
+            else:
+                _offset(label, away)
+                box = label.get_window_extent()
+            placed.append(box)
+    return moved
 
 
 # --- the atlas in a fixed scene ----------------------------------------------
@@ -381,8 +433,9 @@ def scene_panels(scene, panels, ncols=2, width=4.4, height=3.9, **options):
     """One :func:`scene_figure` panel per entry of `panels`, `ncols` a row.
 
     Laid out for a book's column (about 7 inches): two panels a row and a
-    larger base font (:data:`PANEL_FONT_SIZE`), so that the clearance
-    labels stay legible when the figure is shrunk to the column. One
+    larger base font (``PANEL_FONT_SIZE``), so that
+    the clearance labels stay legible when the figure is shrunk to the
+    column. One
     legend serves every panel: in the grid's first empty cell, or below
     the grid when the panels fill it.
 
@@ -434,4 +487,5 @@ def scene_panels(scene, panels, ncols=2, width=4.4, height=3.9, **options):
             fig.legend(handles, labels, loc="outside lower center",
                        ncols=min(len(labels), 4), fontsize="small",
                        frameon=False)
+        separate_labels(fig)
     return fig

@@ -66,6 +66,7 @@ BUDGET = 5.0
 SEED = 2002
 #: Propagation step (time units): a control is held k * STEP, k = 1..MAX_STEPS.
 STEP = 0.05
+#: Largest k of a held control (see STEP).
 MAX_STEPS = 10
 #: Bound on |u1|, |u2| (the flows' solutions stay well inside it).
 CONTROL_BOUND = 10.0

@@ -184,7 +184,7 @@ def _compose(b, B, p_arm, R_arm, J_arm, t, M, rows):
 
 @_cached
 def compose_packed(b, B, p_arm, R_arm, J_arm, TM, rows):
-    """:func:`_compose` into one array (one allocation, one return).
+    """``_compose`` into one array (one allocation, one return).
 
     `TM` is the mount as a (3, 4) array [t | M]. Returns ``out`` of shape
     (rows, 4 + n + p): ``out[:3, 0]`` the tip position, ``out[:3, 1:4]``
