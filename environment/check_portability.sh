@@ -65,6 +65,10 @@ print(' '.join(g for g in ('X86_V4', 'AVX512_ICL', 'AVX512_SPR') if f.get(g)) or
     grep -E "^(FAILED|notebooks/.*make notebooks)" "book/_build/portability-${label// /_}.log" | sed 's/^/   /'
   fi
 done
+if [ ${#summary[@]} -eq 0 ]; then
+  echo "check-portability: ONLY=${ONLY:-} names no condition (labels: $(printf '%s; ' "${conditions[@]%%|*}"))"
+  exit 2
+fi
 echo "check-portability: nbval on ${#notebooks[@]} notebooks"
 printf '  %s\n' "${summary[@]}"
 exit $failed
