@@ -13,7 +13,7 @@ notebooks=("$@")
 [ ${#notebooks[@]} -gt 0 ] || notebooks=(notebooks/*.ipynb)
 # conditions: "label|environment"; kernels this x86-64 CPU can run, older than its own;
 # and NumPy's own loops without their AVX-512 versions (X86_V4 and the groups above it in
-# NumPy 2.x), whose float64 log, exp, ... differ from the C library's in the last bit
+# NumPy 2.4 and later), whose float64 log, exp, ... differ from the C library's in the last bit
 # (np.log for about 1 argument in 10^4): the loops of a machine without AVX-512
 conditions=(
   "1 BLAS thread|OPENBLAS_NUM_THREADS=1"
@@ -36,9 +36,15 @@ print(sorted({(i['architecture'], i['num_threads']) for i in threadpoolctl.threa
   echo "== $label ($envs): BLAS (kernel, threads) = $blas"
   case $envs in
     NPY_DISABLE_CPU_FEATURES=*)
+      # NumPy >= 2.4 names the AVX-512 level X86_V4; an older NumPy (or a failed
+      # query) is "NOT APPLIED", never "not needed"
       on="from numpy._core._multiarray_umath import __cpu_features__ as f
+assert 'X86_V4' in f, 'this NumPy has no X86_V4 group (NumPy >= 2.4 has)'
 print(' '.join(g for g in ('X86_V4', 'AVX512_ICL', 'AVX512_SPR') if f.get(g)) or 'none')"
-      here=$($py -c "$on") simd=$(env $envs $py -c "$on")
+      if ! here=$($py -c "$on" 2>&1) || ! simd=$(env $envs $py -c "$on" 2>&1); then
+        echo "   NumPy's CPU features could not be read: ${here:-} ${simd:-}"; failed=1
+        summary+=("$label: NOT APPLIED (NumPy's CPU features unreadable)"); continue
+      fi
       echo "   NumPy's AVX-512 groups on: $here; with the condition: $simd"
       if [[ $here != *X86_V4* ]]; then
         echo "   this CPU has no AVX-512: NumPy already runs the other loops; condition not needed"

@@ -316,12 +316,27 @@ def rerun(table, executor=None, progress=False, cache_dir=None, **options):
         raise ValueError("table must be rows of an atlas table (a DataFrame), "
                          f"got {type(table).__name__}")
     params = table.attrs.get("parameters")
-    if not isinstance(params, dict) or "options" not in params:
+    sweep_keys = ("radii", "angles", "headings", "algorithms", "options")
+    if not isinstance(params, dict):
         raise ValueError("table must be rows of a table of atlas.sweep (its "
                          "attrs['parameters'] say which problem it ran); "
                          "these rows have none")
+    if not (all(k in params for k in sweep_keys) and (
+            "problem" in params or
+            all(k in params for k in ("q04", "x02", "x03", "harmonics")))):
+        raise ValueError("table must be rows of a table of atlas.sweep; its "
+                         "attrs['parameters'] are another table's (keys "
+                         f"{', '.join(map(str, params))})")
+    missing = [c for c in ("radius", "angle", "heading", "algorithm", "status")
+               if c not in table.columns]
+    if missing:
+        raise ValueError("table must have the atlas's columns; it has no "
+                         f"{', '.join(missing)}")
     if not len(table):
         raise ValueError("table must have at least one row to run again")
+    if "algorithm" in options:
+        raise ValueError("algorithm is each row's: select the rows of the "
+                         "algorithm to run again, not an option")
     check_executor(executor)
     if (table.status == NOT_RUN).any():
         raise ValueError("table has rows without a run (status NOT_RUN); "

@@ -72,7 +72,9 @@ def _factor(ratio, most, target, least):
 @numba.njit(cache=CACHE)
 def _log(x):
     """:func:`mobman.steppers.crossing_log`."""
-    return math.log(x) if x > 0.0 else -math.inf
+    if x > 0.0:
+        return math.log(x)
+    return -math.inf if x == 0.0 else math.nan
 
 
 @numba.njit(cache=CACHE)
@@ -137,14 +139,15 @@ def run(c, q0, phi, hs, m, nb, ap, ep, yd, p, traj, S, J, y, counts,
     window, stall decrease, the step floor); ``constants`` = the
     exponential stepper's (EXP_RTOL, EXP_LIKELY, EXP_TARGET,
     EXP_MIN_FACTOR, EXP_MAX_FACTOR, EXP_SHRINK, EXP_GROW,
-    SINGULAR_THRESHOLD, CROSSING_ITERATIONS, CROSSING_RTOL); ``algorithm`` 0 pinv, 1 extended, 2 adjoint;
-    ``doubling`` the doubling controller.
+    SINGULAR_THRESHOLD, CROSSING_ITERATIONS, CROSSING_RTOL);
+    ``algorithm`` 0 pinv, 1 extended, 2 adjoint; ``doubling`` the
+    doubling controller.
 
     Returns (code, status, rows, w0, scalars, point, start): ``code``
     HANDOVER_ (the next step is Python's), CROSSING_ (the last step ended
     below tol and its crossing search is Python's: :func:`_crossing`
-    could not finish it) or STOPPED_ (``status`` says why); ``rows`` the recorded points (theta, error, dexterity, e,
-    p); ``w0`` the first row of the stall window; ``scalars`` (theta, h,
+    could not finish it) or STOPPED_ (``status`` says why); ``rows`` the
+    recorded points (theta, error, dexterity, e, p); ``w0`` the first row of the stall window; ``scalars`` (theta, h,
     ratio, h_last, nsteps, njev, nfev, theta_old, step_h, err_old) with
     njev and nfev the integrations done here; ``point`` (p, trajectory,
     S, J, y) where the run stands; ``start`` (p, G, V, lam, ve) of the

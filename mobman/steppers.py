@@ -228,10 +228,13 @@ def search_crossing(error, lo, hi, err_lo, err_hi, tol):
     return hi
 
 
-
 def crossing_log(x):
-    """ln x of :func:`search_crossing`: the C library's, -inf at 0."""
-    return math.log(x) if x > 0.0 else -math.inf
+    """ln x of :func:`search_crossing`: the C library's; -inf at 0, and NaN
+    at NaN (as NumPy's), so that a NaN error is never taken for one below
+    tol."""
+    if x > 0.0:
+        return math.log(x)
+    return -math.inf if x == 0.0 else math.nan
 
 
 class ScipyStepper(Stepper):

@@ -290,6 +290,15 @@ def test_rerun_runs_rows_of_a_sweep_again_with_other_options(tmp_path):
     assert atlas.rerun(rows, executor=NoWork(), cache_dir=tmp_path,
                        method="RK45").attrs["loaded"]
     assert len(list(tmp_path.glob("atlas-rerun-*.csv"))) == 1
+    atlas.rerun(rows, executor=cf.ThreadPoolExecutor(1), cache_dir=tmp_path,
+                method="RK23")
+    assert len(list(tmp_path.glob("atlas-rerun-*.csv"))) == 2
+
+
+def _with_attrs(table, parameters):
+    table = table.copy()
+    table.attrs = {"parameters": parameters}
+    return table
 
 
 @pytest.mark.parametrize("rows, options, match", [
@@ -299,6 +308,9 @@ def test_rerun_runs_rows_of_a_sweep_again_with_other_options(tmp_path):
     (lambda t: t, {"method": "rk4"}, "unknown method 'rk4'"),
     (lambda t: t, {"frobnicate": 1}, "unknown option .*'frobnicate'"),
     (lambda t: [1, 2], {}, "must be rows of an atlas table"),
+    (lambda t: t.drop(columns="status"), {}, "has no status"),
+    (lambda t: _with_attrs(t, {"options": {}, "scale": 1}), {}, "another table's"),
+    (lambda t: t, {"algorithm": "pinv"}, "algorithm is each row's"),
 ])
 def test_rerun_refuses_what_it_cannot_run(rows, options, match):
     table = atlas.sweep([2.0], [0.5], algorithms=("pinv",),

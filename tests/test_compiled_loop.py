@@ -156,6 +156,16 @@ def test_the_loop_cuts_the_step_back_to_the_crossing_itself(algorithm,
     assert used == [False, True] * len(STARTS)
 
 
+def test_the_loops_log_is_the_python_searchs():
+    from test_engine import c_library_logs
+    loop = compiled_loop._load(paper.problem("P").kinematics())
+    differ, logs, some, some_logs = c_library_logs()
+    assert [loop._log(v) for v in differ] == logs == \
+        [steppers.crossing_log(v) for v in differ]
+    assert [loop._log(v) for v in some] == some_logs
+    assert loop._log(0.0) == -math.inf and math.isnan(loop._log(math.nan))
+
+
 def test_a_crossing_over_the_budget_is_the_python_paths_search(monkeypatch):
     # the budget ends one Jacobian short of the crossing's: the loop's
     # search cannot evaluate the crossing, hands the step back, and the

@@ -222,10 +222,32 @@ def test_crossing_search_takes_an_exact_zero_and_the_c_librarys_log():
     s = search_crossing(err, 0.0, 10.0, 1.0, 0.0, 0.01)
     assert err(s) < 0.01 and 1.0 < s < 10.0
     assert crossing_log(0.0) == -math.inf
-    # the C library's log, the compiled loop's (NumPy's differs in the
-    # last bit for about 1 argument in 10^4 on a machine with AVX-512)
-    x = np.exp(np.random.default_rng(0).uniform(-30.0, 30.0, 2000))
-    assert all(crossing_log(float(v)) == math.log(float(v)) for v in x)
+
+
+def c_library_logs():
+    """Arguments where NumPy's float64 log differs from the C library's on
+    this machine (about 1 in 10^4 with AVX-512; none without), and logs."""
+    x = np.exp(np.random.default_rng(0).uniform(-30.0, 30.0, 200_000))
+    exact = np.array([math.log(v) for v in x.tolist()])
+    differ = np.log(x) != exact
+    return x[differ].tolist(), exact[differ].tolist(), x[:100].tolist(), exact[:100].tolist()
+
+
+def test_crossing_log_is_the_c_librarys_where_numpys_differs():
+    # the compiled loop's log is the C library's: the Python search must
+    # take the same (on a machine without AVX-512 the first lists are empty
+    # and the check is the plain one)
+    differ, logs, some, some_logs = c_library_logs()
+    assert [crossing_log(v) for v in differ] == logs
+    assert [crossing_log(v) for v in some] == some_logs
+    assert math.isnan(crossing_log(math.nan))
+
+
+def test_crossing_search_never_takes_a_nan_error_for_one_below_tol():
+    def err(s):
+        return math.nan if 2.0 < s < 5.0 else (1.0 if s <= 2.0 else 0.001)
+    s = search_crossing(err, 0.0, 10.0, 1.0, 0.001, 0.01)
+    assert err(s) < 0.01 and s >= 5.0
 
 
 def test_exponential_stepper_serves_the_nullspace_term():
