@@ -548,17 +548,21 @@ def test_scene_panels_puts_the_legend_in_the_empty_cell_and_scales_its_labels():
     assert names and names[0].get_fontsize() == pytest.approx(PANEL_FONT_SIZE * 0.694, rel=1e-2)
 
 
-def _label_boxes(fig):
-    """(axes box, clearance label boxes) per axes of a laid-out `fig`."""
-    from mobman.figures.scene import LABEL_GID
+def _label_boxes(fig, marks=False):
+    """(axes box, clearance label boxes[, cross boxes]) per axes of a
+    laid-out `fig`."""
+    from mobman.figures.scene import LABEL_GID, MARK_GID
     fig.draw_without_rendering()
     return [(ax.get_window_extent(),
              [t.get_window_extent() for t in ax.texts if t.get_gid() == LABEL_GID])
+            + ((([m.get_window_extent() for m in ax.lines if m.get_gid() == MARK_GID]),)
+               if marks else ())
             for ax in fig.axes]
 
 
-def _apart_and_inside(frame, boxes):
+def _apart_and_inside(frame, boxes, marks=()):
     return (all(not a.overlaps(b) for i, a in enumerate(boxes) for b in boxes[i + 1:])
+            and not any(a.overlaps(m) for a in boxes for m in marks)
             and all(frame.x0 <= b.x0 and b.x1 <= frame.x1 and frame.y0 <= b.y0
                     and b.y1 <= frame.y1 for b in boxes))
 
@@ -577,12 +581,24 @@ def test_clearance_labels_keep_apart_and_inside_their_axes():
     ((frame, boxes),) = _label_boxes(fig)
     assert len(boxes) == 2 and boxes[0].overlaps(boxes[1])       # the case
     assert separate_labels(fig) >= 1
-    ((frame, boxes),) = _label_boxes(fig)
-    assert len(boxes) == 2 and _apart_and_inside(frame, boxes)
+    ((frame, boxes, marks),) = _label_boxes(fig, marks=True)
+    assert len(boxes) == 2 and len(marks) == 2
+    assert _apart_and_inside(frame, boxes, marks)        # off the crosses too
+    # one path above the other: the first label, on its own side, would
+    # cover the second path's cross
+    stacked = {"a": np.column_stack([x, 1.35 + 0.3 * x ** 2]),
+               "b": np.column_stack([x, 1.85 + 0.3 * x ** 2])}
+    fig = Figure(figsize=(7.0, 4.0), layout="constrained")
+    scene_figure(s, stacked, ax=fig.add_subplot(), legend=False)
+    ((frame, boxes, marks),) = _label_boxes(fig, marks=True)
+    assert len(boxes) == 2 and boxes[0].overlaps(marks[1])      # the case
+    separate_labels(fig)
+    ((frame, boxes, marks),) = _label_boxes(fig, marks=True)
+    assert _apart_and_inside(frame, boxes, marks)
     # a figure of scene_figure's own, and scene_panels, separate them
     for fig in (scene_figure(s, paths), scene_panels(s, {"P": paths, "Q": paths})):
-        laid = [(f, b) for f, b in _label_boxes(fig) if b]
-        assert laid and all(_apart_and_inside(f, b) for f, b in laid)
+        laid = [(f, b, m) for f, b, m in _label_boxes(fig, marks=True) if b]
+        assert laid and all(_apart_and_inside(f, b, m) for f, b, m in laid)
 
 
 # --- check_scene: the one check of a scene argument -------------------------

@@ -24,8 +24,16 @@ Z_OBSTACLE, Z_SWEPT, Z_PATH, Z_MARK = 3, 1, 4, 6
 WINDOW_MARGIN = 0.4
 #: Distance (points) of a clearance label from its closest approach.
 LABEL_OFFSET = 16
-#: The gid of a clearance label (:func:`separate_labels` finds them by it).
-LABEL_GID = "mobman-clearance"
+#: The gids of a clearance label and of a closest approach's cross
+#: (:func:`separate_labels` finds them by these).
+LABEL_GID, MARK_GID = "mobman-clearance", "mobman-closest-approach"
+#: The gid of an obstacle's name (labels keep off it too).
+NAME_GID = "mobman-obstacle-name"
+#: Where :func:`separate_labels` tries a label: its own side (away from
+#: the obstacle), mirrored left-right, up-down, both, then right, left, up
+#: and down of its point (factors of its own side, and unit vectors).
+_PLACES = ((1, 1), (-1, 1), (1, -1), (-1, -1))
+_SIDES = ((1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0))
 
 
 def _paths(paths):
@@ -89,7 +97,7 @@ def _name(ax, name, top):
     """The obstacle's name just above it (as error messages name it)."""
     ax.annotate(name, top, xytext=(0, 2), textcoords="offset points",
                 ha="center", va="bottom", fontsize="x-small",
-                color=OBSTACLE_EDGE, zorder=Z_MARK + 1)
+                color=OBSTACLE_EDGE, zorder=Z_MARK + 1, gid=NAME_GID)
 
 
 def scene_figure(scene, paths=None, ax=None, segments=True, goal=(0.0, 0.0),
@@ -192,7 +200,7 @@ def _mark(ax, radius, c, colour):
     ax.add_patch(Circle(c.xy, radius, fill=False, ec=colour, ls="--",
                         lw=1.0, zorder=Z_MARK))
     ax.plot(*c.xy, "X", color=colour, mec="k", mew=0.5, ms=8,
-            zorder=Z_MARK + 1)
+            zorder=Z_MARK + 1, gid=MARK_GID)
 
 
 def _label(ax, scene, group):
@@ -231,38 +239,62 @@ def _offset(label, away):
 
 
 def separate_labels(fig):
-    """Move clearance labels that overlap an earlier label of their axes,
-    or reach past the axes, to another side of their point.
+    """Move clearance labels off each other, off the marks of points (the
+    closest approaches' crosses, the starts, ends and the goal) and the
+    obstacles' names, and inside their axes.
 
-    Run once the figure is laid out (it lays it out first): each label
-    tries its own side, then mirrored left-right, up-down and both, and
-    takes the first placement inside the axes that overlaps no label
-    placed before it (none fits: its own side). :func:`scene_figure` (on
-    a figure of its own) and :func:`scene_panels` call it; a caller who
-    draws a scene into axes of their own calls it when their figure is
-    complete. Returns the number of labels moved.
+    Run once the figure is laid out (it lays it out first). Each label, in
+    the order drawn, tries its own side (away from its obstacle), that
+    side mirrored left-right, up-down and both, then right, left, above
+    and below its point, and takes the first placement inside the axes
+    that overlaps no label placed before it, no mark and no obstacle's
+    name; where none is free, the one that overlaps least.
+    :func:`scene_figure` (on a figure of its own) and :func:`scene_panels`
+    call it; a caller who draws a scene into axes of their own calls it
+    when their figure is complete.
+    Returns the number of labels moved off their own side.
     """
     fig.draw_without_rendering()
     moved = 0
     for ax in fig.axes:
         frame = ax.get_window_extent()
+        # the marks of single points (the crosses, starts, ends, the goal)
+        # and the obstacles' names
+        marks = [m.get_window_extent() for m in ax.lines
+                 if len(m.get_xdata()) == 1]
+        marks += [t.get_window_extent() for t in ax.texts
+                  if t.get_gid() == NAME_GID]
         placed = []
         for label in [t for t in ax.texts if t.get_gid() == LABEL_GID]:
             away = np.array(label.xyann, dtype=float) / LABEL_OFFSET
-            for k, (sx, sy) in enumerate(((1, 1), (-1, 1), (1, -1),
-                                          (-1, -1))):
-                _offset(label, away * (sx, sy))
+            tries = [away * f for f in _PLACES] + [np.array(d) for d in _SIDES]
+            best = None
+            for k, place in enumerate(tries):
+                _offset(label, place)
                 box = label.get_window_extent()
-                inside = (box.x0 >= frame.x0 and box.x1 <= frame.x1
-                          and box.y0 >= frame.y0 and box.y1 <= frame.y1)
-                if inside and not any(box.overlaps(b) for b in placed):
-                    moved += k > 0
+                cost = _outside(box, frame) + sum(
+                    _overlap(box, b) for b in (*placed, *marks))
+                if best is None or cost < best[0]:
+                    best = (cost, k, place)
+                if cost == 0.0:
                     break
-            else:
-                _offset(label, away)
-                box = label.get_window_extent()
-            placed.append(box)
+            _offset(label, best[2])
+            moved += best[1] > 0
+            placed.append(label.get_window_extent())
     return moved
+
+
+def _overlap(a, b):
+    """Area (pixels^2) that two boxes share."""
+    w = min(a.x1, b.x1) - max(a.x0, b.x0)
+    h = min(a.y1, b.y1) - max(a.y0, b.y0)
+    return max(w, 0.0) * max(h, 0.0)
+
+
+def _outside(box, frame):
+    """Area of `box` outside `frame`, weighted heavily (a label cut off
+    is worse than one that touches another)."""
+    return 10.0 * (box.width * box.height - _overlap(box, frame))
 
 
 # --- the atlas in a fixed scene ----------------------------------------------
