@@ -24,8 +24,9 @@ Z_OBSTACLE, Z_SWEPT, Z_PATH, Z_MARK = 3, 1, 4, 6
 WINDOW_MARGIN = 0.4
 #: Distance (points) of a clearance label from its closest approach.
 LABEL_OFFSET = 16
-#: The gids of a clearance label and of a closest approach's cross
-#: (:func:`separate_labels` finds them by these).
+#: The gids of a clearance label (:func:`separate_labels` finds the labels
+#: by it) and of a closest approach's cross (for a reader of the figure;
+#: the labels keep off every mark of a single point, crosses among them).
 LABEL_GID, MARK_GID = "mobman-clearance", "mobman-closest-approach"
 #: The gid of an obstacle's name (labels keep off it too).
 NAME_GID = "mobman-obstacle-name"
@@ -140,12 +141,11 @@ def scene_figure(scene, paths=None, ax=None, segments=True, goal=(0.0, 0.0),
     points += [np.array([goal])] if goal is not None else []
     points = np.vstack(points) if points else np.array([[-1.0, -1], [1, 1]])
     lo, hi = points.min(0) - WINDOW_MARGIN, points.max(0) + WINDOW_MARGIN
-    if ax is None:
+    own = ax is None        # a figure of its own: its labels separated here
+    if own:
         ratio = np.clip((hi[1] - lo[1]) / (hi[0] - lo[0]), 0.4, 1.6)
         fig, (ax,) = _new(width=7.0, height=4.4 * ratio + 1.0)
-        own = True
     else:
-        own = False
         fig = ax.figure
     _draw_obstacles(ax, scene)
     groups = []     # closest approaches near each other share one label
