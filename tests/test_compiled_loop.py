@@ -183,6 +183,69 @@ def test_a_crossing_over_the_budget_is_the_python_paths_search(monkeypatch):
     assert used == [False, True] and len(calls) == 2   # both paths searched
 
 
+def _crossing_case(start=None):
+    """The loop's _crossing and its arguments for one step from P's start
+    (the pinv flow frozen there, a step of theta 1, an error that falls
+    from the start's below tol), with `start` in place of p0 if given."""
+    from mobman import frozen
+    problem = paper.problem("P")
+    kin = problem.kinematics()
+    loop = compiled_loop._load(kin)
+    ev = kin.evaluate(problem.p0)
+    G, _, sym, finite, _ = frozen._pinv_frozen(ev.J)
+    assert finite
+    lam, V = np.linalg.eigh(sym)
+    V = np.ascontiguousarray(V)
+    e = ev.y - problem.yd
+    err = float(np.linalg.norm(e))
+    c, q0, phi, hs, m, nb = kin.loop_arguments()
+    p = problem.p0.copy() if start is None else np.asarray(start, float)
+    tol = 0.5 * err
+    args = [c, q0, phi, hs, m, nb, kin.robot.arm.params, problem.yd, m * nb,
+            p, G, V, lam, V.T @ e, 1.0, 1.0, err, 0.25 * err, tol,
+            int(steppers.CROSSING_ITERATIONS), steppers.CROSSING_RTOL,
+            np.full(p.size, 7.0)]
+    # the search's first trial: regula falsi between theta 0 and 1
+    f_lo, f_hi = math.log(err / tol), math.log(0.25 * err / tol)
+    s0 = -f_lo / (f_hi - f_lo)
+    first = steppers._eig_move(p, G, V, lam, V.T @ e, s0)[0]
+    return loop, args, s0, first
+
+
+def test_the_loops_crossing_finishes_the_plain_case():
+    loop, args, s0, first = _crossing_case()
+    ok, s, p_s, nfev = loop._crossing(*args)
+    assert ok and 0.0 < s < 1.0 and nfev >= 1 and np.isfinite(p_s).all()
+
+
+def test_the_loops_crossing_hands_back_a_point_the_python_path_keeps():
+    # the first trial point is the step's end (the point both the Python
+    # flow and its kinematics keep): the loop must not evaluate it
+    loop, args, s0, first = _crossing_case()
+    args[-1] = first.copy()
+    ok, s, p_s, nfev = loop._crossing(*args)
+    assert not ok and nfev == 0 and s == s0 and np.array_equal(p_s, first)
+
+
+def test_the_loops_crossing_hands_back_a_point_that_is_not_finite():
+    p0 = paper.problem("P").p0.copy()
+    p0[-1] = math.nan                       # a joint: the trial point is NaN
+    loop, args, s0, first = _crossing_case(p0)
+    ok, s, p_s, nfev = loop._crossing(*args)
+    assert not ok and nfev == 0 and s == s0 and np.isnan(p_s).any()
+
+
+def test_the_loops_crossing_hands_back_an_output_that_is_not_finite():
+    # coefficients so large that the integration overflows: the trial
+    # point is finite, its output is not, and that evaluation is counted
+    p0 = paper.problem("P").p0.copy()
+    p0[0] = 1e308      # u1's constant term: RK4's slope sum overflows
+    loop, args, s0, first = _crossing_case(p0)
+    assert np.isfinite(first).all()
+    ok, s, p_s, nfev = loop._crossing(*args)
+    assert not ok and nfev == 1 and s == s0 and np.array_equal(p_s, first)
+
+
 @pytest.mark.parametrize("algorithm", paper.ALGORITHMS)
 def test_a_hand_over_mid_run_and_the_python_path_goes_on(algorithm,
                                                          monkeypatch):

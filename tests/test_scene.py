@@ -601,6 +601,33 @@ def test_clearance_labels_keep_apart_and_inside_their_axes():
         assert laid and all(_apart_and_inside(f, b, m) for f, b, m in laid)
 
 
+def test_swept_footprint_has_add_patch_s_limits_and_pixels():
+    # _add_swept skips add_patch's Bezier extrema; the limits, and so the
+    # drawn image, must be those add_patch gives
+    from matplotlib.patches import PathPatch
+    from mobman.figures.scene import _add_swept, _swept
+    t = np.linspace(0.0, 3.0, 40)
+    xy = np.column_stack([4.0 * np.cos(t), 2.5 * np.sin(t) - 1.0])
+    path = _swept(xy, 0.35)
+    images, limits = [], []
+    for add in (lambda ax: ax.add_patch(PathPatch(path, fc="C0", alpha=0.3)),
+                lambda ax: _add_swept(ax, path, fc="C0", alpha=0.3)):
+        fig = Figure(figsize=(3.0, 2.0), dpi=50)
+        ax = fig.add_subplot()
+        patch = add(ax)
+        assert patch in ax.patches
+        canvas = FigureCanvasAgg(fig)
+        canvas.draw()
+        limits.append((ax.dataLim.bounds, ax.get_xlim(), ax.get_ylim(),
+                       patch.get_clip_box().bounds))
+        images.append(np.asarray(canvas.buffer_rgba()).copy())
+        ax.relim()          # relim counts it too
+        limits.append((ax.dataLim.bounds,))
+    assert limits[0] == limits[2] and limits[1] == limits[3]
+    assert limits[1][0][2] > 8.0             # the band's width, not (0, 0, 1, 1)
+    assert np.array_equal(images[0], images[1])
+
+
 # --- check_scene: the one check of a scene argument -------------------------
 
 @pytest.mark.parametrize("none, expected", [("no scene", None), ("paper", paper_scene())])

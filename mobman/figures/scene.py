@@ -77,6 +77,22 @@ def _swept(xy, radius):
     return Path(np.array(verts), codes)
 
 
+def _add_swept(ax, path, **style):
+    """Add the swept footprint `path` (of :func:`_swept`) to `ax` as a
+    PathPatch, with the data limits that ``ax.add_patch`` would give it.
+
+    ``add_patch`` finds a patch's limits by the extrema of every segment
+    as a Bezier curve, seconds for the thousands of straight segments of a
+    swept footprint (3.4 of Fig. 13.1's 4.8 s); for straight segments the
+    extrema are the vertices, so their box is the same limits.
+    """
+    patch = PathPatch(path, **style)
+    ax.add_artist(patch)
+    patch._set_in_autoscale(True)    # as add_patch does (for relim)
+    ax.update_datalim(path.vertices[path.codes != Path.CLOSEPOLY])
+    return patch
+
+
 def _draw_obstacles(ax, scene, names=True):
     """The obstacles, each with its name above it (unless not `names`)."""
     name = _name if names else (lambda *args: None)
@@ -151,8 +167,8 @@ def scene_figure(scene, paths=None, ax=None, segments=True, goal=(0.0, 0.0),
     groups = []     # closest approaches near each other share one label
     for i, (label, xy) in enumerate(paths.items()):
         colour = f"C{i}"
-        ax.add_patch(PathPatch(_swept(xy, f), fc=colour, ec="none",
-                               alpha=SWEPT_ALPHA, zorder=Z_SWEPT))
+        _add_swept(ax, _swept(xy, f), fc=colour, ec="none",
+                   alpha=SWEPT_ALPHA, zorder=Z_SWEPT)
         ax.plot(*xy.T, "-", color=colour, lw=1.4, zorder=Z_PATH, label=label)
         ax.plot(*xy[0], "o", color=colour, ms=6, mfc="white", mew=1.5,
                 zorder=Z_MARK)
@@ -445,9 +461,8 @@ def draw_scene(ax, scene, xy, segments=True):
     xy = _paths(np.asarray(xy, dtype=float))["path"]
     f = scene.footprint
     _draw_obstacles(ax, scene)
-    ax.add_patch(PathPatch(_swept(xy, f), fc="C0", ec="none",
-                           alpha=SWEPT_ALPHA, zorder=Z_SWEPT,
-                           label=f"swept footprint (radius {f:g})"))
+    _add_swept(ax, _swept(xy, f), fc="C0", ec="none", alpha=SWEPT_ALPHA,
+               zorder=Z_SWEPT, label=f"swept footprint (radius {f:g})")
     c = scene.clearance(xy, segments=segments)
     if np.isfinite(c.value):
         _mark(ax, f, c, "C0")
