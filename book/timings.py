@@ -60,10 +60,15 @@ def warm() -> float:
 
 
 def _adjoint(kin, p):
-    """kin's kernel on the adjoint route too (its first call compiles it)."""
+    """kin's kernel on the adjoint route too (its first call compiles it), and
+    the dense sweep of a running cost's gradient (``node_gradient``: the null-space
+    costs of chapter 13, 5 s of its first cell that uses them when not compiled here)."""
+    import numpy as np
+
     from mobman import EndogenousKinematics
     EndogenousKinematics(kin.robot, kin.q0, harmonics=kin.basis.harmonics,
                          route="adjoint").jacobian(p)
+    kin.node_gradient(p, np.zeros((kin.steps + 1, 1, kin.robot.platform.n)))
 
 
 def _compile(kernels) -> None:
