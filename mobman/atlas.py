@@ -30,7 +30,7 @@ from .tables import (BATCH, PRESENTATIONAL, WRITE_DIR_VARIABLE, _jsonable,
 __all__ = ["sweep", "run_cached", "polar_grid", "fingerprint", "source_files",
            "run_batch", "BATCH", "ATLAS_OPTIONS", "COLUMNS", "DTYPES",
            "PRESENTATIONAL", "WRITE_DIR_VARIABLE", "MAX_RUNS", "check_size",
-           "problem_builder", "NotRun", "NOT_RUN", "rerun"]
+           "problem_builder", "NotRun", "NOT_RUN", "rerun", "table_columns"]
 
 #: The atlas integrates the flows with the exponential stepper (see
 #: mobman.steppers): an order of magnitude fewer Jacobians than RK45 for
@@ -49,6 +49,17 @@ DTYPES = {**{c: float for c in ("radius", "angle", "heading", "x", "y",
                                   "theta", "error", "dexterity_final",
                                   "dexterity_min")},
            "algorithm": str, "converged": bool, "status": int, "njev": int}
+
+
+def table_columns(problem):
+    """(columns, dtypes) of the table of runs of `problem`'s kind:
+    :data:`COLUMNS` and :data:`DTYPES`, and in a scene one more column,
+    ``clearance`` (float), the clearance of each run."""
+    if problem.scene is None:
+        return COLUMNS, DTYPES
+    return COLUMNS + ["clearance"], {**DTYPES, "clearance": float}
+
+
 #: Status of a row whose start the builder refused (:class:`NotRun`): no
 #: run was made (not a :class:`mobman.Status`, which describes runs).
 NOT_RUN = -1
@@ -274,9 +285,7 @@ def sweep(radii, angles, headings=(0.0,), algorithms=paper.ALGORITHMS,
     _check_options(opts, algorithms, first)
     tasks = [(float(r), float(a), float(h), alg) for h in headings
              for alg in algorithms for a in angles for r in radii]
-    # a problem in a scene: one more column, the clearance of each run
-    columns, dtypes = ((COLUMNS, DTYPES) if first.scene is None else
-                       (COLUMNS + ["clearance"], {**DTYPES, "clearance": float}))
+    columns, dtypes = table_columns(first)
     return run_cached(run_batch, tasks, settings, columns, dtypes,
                       name="atlas", executor=executor, progress=progress,
                       cache_dir=cache_dir)
@@ -348,8 +357,7 @@ def rerun(table, executor=None, progress=False, cache_dir=None, **options):
     algorithms = list(dict.fromkeys(t[3] for t in tasks))
     first = problem_builder(settings)(*tasks[0][:3])
     _check_options(settings["options"], algorithms, first)
-    columns, dtypes = ((COLUMNS, DTYPES) if first.scene is None else
-                       (COLUMNS + ["clearance"], {**DTYPES, "clearance": float}))
+    columns, dtypes = table_columns(first)
     return run_cached(run_batch, tasks, settings, columns, dtypes,
                       name="atlas-rerun", executor=executor,
                       progress=progress, cache_dir=cache_dir)

@@ -31,11 +31,21 @@ import pandas as pd
 from .frozen import all_finite, equal
 from .status import MESSAGES, Status
 
-__all__ = ["ThetaFlow", "FlowPoint", "FlowStop", "MESSAGES", "Status"]
+__all__ = ["ThetaFlow", "FlowPoint", "FlowStop", "MESSAGES", "Status", "norm"]
 
 #: Status of a run that met a non-finite value, or spent its evaluations
 #: (aliases of the :class:`~mobman.Status` members).
 NON_FINITE, MAX_EVALUATIONS = Status.NON_FINITE, Status.MAX_EVALUATIONS
+
+
+def norm(v):
+    """The Euclidean norm of the error vector `v`, as every ||e|| of a flow
+    is computed: ``math.sqrt(v @ v)``, one expression for the Python path
+    (:class:`FlowPoint`, the steppers' deviation and crossing search) and
+    the compiled plan loop, which writes the same (``mobman/loop_template.py``),
+    so that the two paths agree bit for bit (``np.linalg.norm`` may sum in
+    another order)."""
+    return math.sqrt(v @ v)
 
 
 class FlowStop(Exception):
@@ -66,7 +76,7 @@ class FlowPoint:
         self.flow, self._ev, self.kin = flow, ev, flow.kin
         self.p, self.J = ev.p, ev.J
         self.e = ev.y - flow.yd
-        self.err = math.sqrt(self.e @ self.e)
+        self.err = norm(self.e)
         self._G = self._move = self._velocity = self._dexterity = None
 
     @property

@@ -40,12 +40,14 @@ __all__ = ["guard", "guard_points", "check_points", "trusted", "check_mode",
 
 #: Fill value that marks an output entry the function did not write.
 _SENTINEL = -1.2345678901234567e300
-#: Number of points at which a user's model function is checked, and the
-#: seed of the generator that draws them.
-CHECK_POINTS, CHECK_SEED = 8, 2002
-#: Random check postures, joints and control magnitudes: uniform on
-#: [-SPREAD, SPREAD], and controls of magnitude in CONTROL_RANGE.
-SPREAD, CONTROL_RANGE = np.pi, (0.5, 2.0)
+#: Number of points at which a user's model function is checked.
+CHECK_POINTS = 8
+#: Seed of the generator that draws the check points.
+CHECK_SEED = 2002
+#: Random check postures and joints: uniform on [-SPREAD, SPREAD].
+SPREAD = np.pi
+#: Magnitudes of the random check controls: in this range.
+CONTROL_RANGE = (0.5, 2.0)
 #: Environment variable of the debug mode: ``all`` checks every call of
 #: the user's model functions during a run; ``start`` or unset, only on
 #: construction and at the start posture.
@@ -288,11 +290,14 @@ def guard_points(fn, name, points, params, shapes, names):
 #: missing term) exceeds it by orders of magnitude.
 DERIVATIVE_RTOL = 1e-6
 #: Extra seeded random points (beyond :func:`check_points`) at which the
-#: derivatives are checked, and their seed.
-DERIVATIVE_POINTS, DERIVATIVE_SEED = 3, 2016
+#: derivatives are checked.
+DERIVATIVE_POINTS = 3
+#: Seed of the generator of those extra points.
+DERIVATIVE_SEED = 2016
 #: Central-difference step of coordinate z_j: FD_STEP (1 + |z_j|), the
-#: step that balances truncation (h^2) and rounding (eps / h) errors.
-FD_STEP = np.finfo(float).eps ** (1.0 / 3.0)
+#: step that balances truncation (h^2) and rounding (eps / h) errors
+#: (eps^(1/3), about 6.06e-6).
+FD_STEP = float(np.finfo(float).eps ** (1.0 / 3.0))
 
 
 def derivative_points(sizes, signed=()):
@@ -317,10 +322,16 @@ def central_differences(f, args, wrt):
     Returns
     -------
     fd : ndarray (r, len(args[wrt]))
+        The central differences.
     scale : ndarray (r, len(args[wrt]))
         max(|f(z + h e_j)|, |f(z - h e_j)|) per entry (for the tolerance).
 
-    Step FD_STEP (1 + |z_j|), rounded so that z + h - (z - h) is 2h exactly.
+    Notes
+    -----
+    Coordinate z_j moves by h = FD_STEP (1 + |z_j|) each way, and the
+    difference is divided by the width of the two points as they are
+    stored, (z_j + h) - (z_j - h), not by 2h: that width is exact, 2h in
+    general is not.
     """
     z = np.asarray(args[wrt], dtype=float)
     cols, scales = [], []

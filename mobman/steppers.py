@@ -22,7 +22,7 @@ from scipy.integrate import DOP853, RK23, RK45
 from scipy.linalg import expm
 
 from .errors import ModelError, SingularConfigurationError, check_positive
-from .flows import FlowStop
+from .flows import FlowStop, norm
 from .frozen import frozen
 from .kernel import guarded_cache
 from .status import Status
@@ -420,7 +420,7 @@ class Exponential(Stepper):
             else:
                 trial = None
                 d = flow.error(p_new) - e_pred
-            dev = math.sqrt(d @ d)
+            dev = norm(d)
             self._ratio, self._h_last = dev / tol if tol > 0 else 0.0, h
             if dev <= tol:
                 break
@@ -434,16 +434,10 @@ class Exponential(Stepper):
         self.theta, self.p = self.theta + h, self.point.p
 
     def crossing(self, tol):
-        s = search_crossing(lambda s: _norm(self.flow.error(self._move(s)[0])),
+        s = search_crossing(lambda s: norm(self.flow.error(self._move(s)[0])),
                             0.0, self.step_h, self.err_old, self.point.err,
                             tol)
         return self.theta_old + s, self._move(s)[0]
-
-
-def _norm(e):
-    """||e|| as :class:`mobman.flows.FlowPoint` computes it (and the
-    compiled loop)."""
-    return math.sqrt(e @ e)
 
 
 def _factor(ratio, most):

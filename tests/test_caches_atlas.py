@@ -295,6 +295,16 @@ def test_rerun_runs_rows_of_a_sweep_again_with_other_options(tmp_path):
     assert len(list(tmp_path.glob("atlas-rerun-*.csv"))) == 2
 
 
+def test_table_columns_add_the_clearance_in_a_scene():
+    from mobman import paper
+    from mobman.scene import paper_scene
+    plain = paper.problem("P")
+    assert atlas.table_columns(plain) == (atlas.COLUMNS, atlas.DTYPES)
+    columns, dtypes = atlas.table_columns(plain.replace(scene=paper_scene()))
+    assert columns == atlas.COLUMNS + ["clearance"] and dtypes["clearance"] is float
+    assert atlas.COLUMNS[-1] == "njev" and "clearance" not in atlas.DTYPES  # untouched
+
+
 def _with_attrs(table, parameters):
     table = table.copy()
     table.attrs = {"parameters": parameters}

@@ -88,7 +88,9 @@ def _add_swept(ax, path, **style):
     """
     patch = PathPatch(path, **style)
     ax.add_artist(patch)
-    patch._set_in_autoscale(True)    # as add_patch does (for relim)
+    in_autoscale = getattr(patch, "_set_in_autoscale", None)
+    if in_autoscale is not None:     # as add_patch does (ax.relim counts it;
+        in_autoscale(True)           # a private method of matplotlib 3.6+)
     ax.update_datalim(path.vertices[path.codes != Path.CLOSEPOLY])
     return patch
 
