@@ -39,12 +39,13 @@ NON_FINITE, MAX_EVALUATIONS = Status.NON_FINITE, Status.MAX_EVALUATIONS
 
 
 def norm(v):
-    """The Euclidean norm of the error vector `v`, as every ||e|| of a flow
-    is computed: ``math.sqrt(v @ v)``, one expression for the Python path
-    (:class:`FlowPoint`, the steppers' deviation and crossing search) and
-    the compiled plan loop, which writes the same (``mobman/loop_template.py``),
-    so that the two paths agree bit for bit (``np.linalg.norm`` may sum in
-    another order)."""
+    """The Euclidean norm ``math.sqrt(v @ v)`` of the error vector `v`.
+
+    One expression for ||e|| at a point (:class:`FlowPoint`) and for the
+    exponential stepper's deviation and crossing search; the compiled plan
+    loop writes the same (``mobman/loop_template.py``), so that both paths
+    give the same bits. (The SciPy steppers' crossing keeps
+    ``np.linalg.norm``.)"""
     return math.sqrt(v @ v)
 
 

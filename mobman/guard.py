@@ -44,7 +44,7 @@ _SENTINEL = -1.2345678901234567e300
 CHECK_POINTS = 8
 #: Seed of the generator that draws the check points.
 CHECK_SEED = 2002
-#: Random check postures and joints: uniform on [-SPREAD, SPREAD].
+#: Random check postures and joints lie in [-SPREAD, SPREAD].
 SPREAD = np.pi
 #: Magnitudes of the random check controls: in this range.
 CONTROL_RANGE = (0.5, 2.0)
@@ -329,9 +329,9 @@ def central_differences(f, args, wrt):
     Notes
     -----
     Coordinate z_j moves by h = FD_STEP (1 + |z_j|) each way, and the
-    difference is divided by the width of the two points as they are
-    stored, (z_j + h) - (z_j - h), not by 2h: that width is exact, 2h in
-    general is not.
+    difference is divided by the distance between the two stored points,
+    (z_j + h) - (z_j - h), the step actually taken (computed exactly when
+    |z_j| >= 3h, else within half an ulp), not by 2h.
     """
     z = np.asarray(args[wrt], dtype=float)
     cols, scales = [], []

@@ -213,9 +213,19 @@ def _crossing_case(start=None):
 
 
 def test_the_loops_crossing_finishes_the_plain_case():
+    # the crossing of the Python path's search over the same move, bit for bit
+    from mobman.flows import norm
     loop, args, s0, first = _crossing_case()
     ok, s, p_s, nfev = loop._crossing(*args)
-    assert ok and 0.0 < s < 1.0 and nfev >= 1 and np.isfinite(p_s).all()
+    kin = paper.problem("P").kinematics()
+    p, G, V, lam, ve, yd = args[9], args[10], args[11], args[12], args[13], args[7]
+    move = lambda t: steppers._eig_move(p, G, V, lam, ve, t)[0]      # gamma 1
+    ref = steppers.search_crossing(lambda t: norm(kin.output(move(t)) - yd),
+                                   0.0, 1.0, args[16], args[17], args[18])
+    assert ok and s == ref and 0.0 < s < 1.0 and nfev >= 1
+    assert np.array_equal(p_s, move(s))
+    # (the branch for a later trial point equal to the last one evaluated,
+    # last_any, is not reached by these cases)
 
 
 def test_the_loops_crossing_hands_back_a_point_the_python_path_keeps():

@@ -602,8 +602,8 @@ def test_clearance_labels_keep_apart_and_inside_their_axes():
 
 
 def test_swept_footprint_has_add_patch_s_limits_and_pixels():
-    # _add_swept skips add_patch's Bezier extrema; the limits, and so the
-    # drawn image, must be those add_patch gives
+    # _add_swept skips add_patch's Bezier extrema; the data limits must be
+    # those add_patch gives, and so the autoscaled view and the pixels
     from matplotlib.patches import PathPatch
     from mobman.figures.scene import _add_swept, _swept
     t = np.linspace(0.0, 3.0, 40)
@@ -616,6 +616,7 @@ def test_swept_footprint_has_add_patch_s_limits_and_pixels():
         ax = fig.add_subplot()
         patch = add(ax)
         assert patch in ax.patches
+        ax.autoscale_view()                  # the view from the data limits
         canvas = FigureCanvasAgg(fig)
         canvas.draw()
         limits.append((ax.dataLim.bounds, ax.get_xlim(), ax.get_ylim(),
@@ -626,6 +627,8 @@ def test_swept_footprint_has_add_patch_s_limits_and_pixels():
     assert limits[0] == limits[2] and limits[1] == limits[3]
     assert limits[1][0][2] > 8.0             # the band's width, not (0, 0, 1, 1)
     assert np.array_equal(images[0], images[1])
+    blue = images[0][..., 2].astype(int) - images[0][..., 0]
+    assert (blue > 20).sum() > 500           # the band is drawn, in view
 
 
 # --- check_scene: the one check of a scene argument -------------------------

@@ -84,13 +84,14 @@ def _add_swept(ax, path, **style):
     ``add_patch`` finds a patch's limits by the extrema of every segment
     as a Bezier curve, seconds for the thousands of straight segments of a
     swept footprint (3.4 of Fig. 13.1's 4.8 s); for straight segments the
-    extrema are the vertices, so their box is the same limits.
+    extrema are the vertices, so their box is the same limits. For the
+    paths of :func:`_swept` only (straight segments, data coordinates).
     """
     patch = PathPatch(path, **style)
     ax.add_artist(patch)
     in_autoscale = getattr(patch, "_set_in_autoscale", None)
     if in_autoscale is not None:     # as add_patch does (ax.relim counts it;
-        in_autoscale(True)           # a private method of matplotlib 3.6+)
+        in_autoscale(True)           # a private method of matplotlib 3.11+)
     ax.update_datalim(path.vertices[path.codes != Path.CLOSEPOLY])
     return patch
 
