@@ -385,6 +385,10 @@ def plan_benchmark(grid=None, rounds=3, problem=None, random=RANDOM_STARTS,
         for the random starts (``starts`` "random"): ``method``,
         ``starts``, ``plans``, ``jacobians`` (cost of a plan in reference
         Jacobians), ``njev``, ``nfev`` (mean per plan), ``kernel_share``,
+        ``loop_share`` (the share of the plans' time spent in the compiled
+        loop, :func:`mobman.compiled_loop.advance`, its kernel calls
+        included; the rest is Python around it; nearly 0 on the Python
+        path, where it returns at once),
         ``plan_seconds``, ``reference_seconds``, ``jacobian_seconds`` (one
         ``kin.jacobian``).
     """
@@ -412,17 +416,45 @@ def plan_benchmark(grid=None, rounds=3, problem=None, random=RANDOM_STARTS,
     return rows
 
 
+@contextlib.contextmanager
+def _time_in_loop():
+    """The CPU seconds spent in :func:`mobman.compiled_loop.advance` (the
+    compiled run, with its kernel calls) while inside, as ``spent[0]``.
+
+    :func:`mobman.plan` calls it through the module, so it is timed by
+    putting a timing wrapper in its place for the duration (on the Python
+    path it returns at once).
+    """
+    spent = [0.0]
+    original = compiled_loop.advance
+
+    def timed(*args, **kwargs):
+        t0 = time.process_time()
+        try:
+            return original(*args, **kwargs)
+        finally:
+            spent[0] += time.process_time() - t0
+
+    compiled_loop.advance = timed
+    try:
+        yield spent
+    finally:
+        compiled_loop.advance = original
+
+
 def _plan_cost(method, starts, problems, rounds, kin, points, reference,
                extra):
     """One row of :func:`plan_benchmark`."""
     from . import atlas
     options = {**atlas.ATLAS_OPTIONS, "method": method, **extra}
-    ratios, share, seconds, res = [], [], [], []
+    ratios, share, in_loop, seconds, res = [], [], [], [], []
     for _ in range(rounds):
         for alg in paper.ALGORITHMS:     # one chunk: timed, then units
-            t0 = time.process_time()
-            chunk = [plan(pr, algorithm=alg, **options) for pr in problems]
-            t = (time.process_time() - t0) / len(chunk)
+            with _time_in_loop() as spent:
+                t0 = time.process_time()
+                chunk = [plan(pr, algorithm=alg, **options) for pr in problems]
+                t = (time.process_time() - t0) / len(chunk)
+            in_loop.append(spent[0] / len(chunk) / t)
             units = _units(reference, kin, points)
             njev = np.mean([r.njev for r in chunk])
             nfev = np.mean([r.nfev for r in chunk])
@@ -446,6 +478,7 @@ def _plan_cost(method, starts, problems, rounds, kin, points, reference,
         "njev": np.mean([r.njev for r in res]),
         "nfev": np.mean([r.nfev for r in res]),
         "kernel_share": float(np.median(share)),
+        "loop_share": float(np.median(in_loop)),
         "plan_seconds": float(np.mean([s[0] for s in rnd])),
         "reference_seconds": float(np.median([s[1] for s in rnd])),
         "jacobian_seconds": float(np.median([s[2] for s in rnd]))}
@@ -534,7 +567,8 @@ def report(repeat=5, number=2000, with_atlas=True):
               f"{plans[0]['jacobian_seconds'] / plans[0]['reference_seconds']:.2f} "
               "J_rk4)",
               f"{'method':12s} {'loop':>8s} {'starts':>6s} {'plans':>5s} "
-              f"{'cost':>12s} {'njev':>6s} {'nfev':>6s} {'kernel share':>12s}"]
+              f"{'cost':>12s} {'njev':>6s} {'nfev':>6s} {'kernel share':>12s} "
+              f"{'in loop':>7s}"]
     grid_cost = {r["method"]: r["jacobians"] for r in plans
                  if r["starts"] == "grid"}
     exp = {"exponential": PLAN_GRID["exponential"]}
@@ -555,8 +589,8 @@ def report(repeat=5, number=2000, with_atlas=True):
         lines.append(f"{row['method']:12s} {row['loop']:>8s} "
                      f"{row['starts']:>6s} {row['plans']:5d} "
                      f"{row['jacobians']:6.1f} J_rk4 {row['njev']:6.1f} "
-                     f"{row['nfev']:6.1f} {100 * row['kernel_share']:10.0f} %"
-                     + ratio)
+                     f"{row['nfev']:6.1f} {100 * row['kernel_share']:10.0f} % "
+                     f"{100 * row['loop_share']:5.0f} %" + ratio)
     lines += ["", *arm_lines(arm_benchmark())]
     seconds, table = runs_benchmark()
     ok = int(table.converged.sum())

@@ -136,6 +136,8 @@ def test_reference_refuses_another_model():
 
 
 def test_plan_benchmark_rows():
+    from mobman import compiled_loop
+    advance = compiled_loop.advance
     grid, rand = bench.plan_benchmark(grid={"exponential": (1, 2)},
                                       rounds=1, random=3)
     assert (grid["starts"], rand["starts"]) == ("grid", "random")
@@ -144,11 +146,17 @@ def test_plan_benchmark_rows():
     for row in (grid, rand):
         assert row["jacobians"] > 0 and row["njev"] > 0
         assert 0 < row["kernel_share"] < 1
+        # the compiled loop holds the kernel's calls but the start's: more
+        # of the time than the kernel's share less one Jacobian, not all
+        assert row["kernel_share"] * 0.5 < row["loop_share"] < 1
         assert row["loop"] == "compiled"
     python, rk45 = bench.plan_benchmark(grid={"exponential": (1, 2),
                                               "RK45": (1, 1)},
                                         rounds=1, random=0, compiled=False)
     assert (python["loop"], rk45["loop"]) == ("python", "python")
+    # entered, but it returns at once: a check of the stepper, no run
+    assert 0 <= python["loop_share"] < 0.02 and 0 <= rk45["loop_share"] < 0.02
+    assert compiled_loop.advance is advance          # the timer is taken out
     # the same runs on either path: the same counts
     assert (python["njev"], python["nfev"]) == (grid["njev"], grid["nfev"])
 
