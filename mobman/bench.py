@@ -369,9 +369,10 @@ def plan_benchmark(grid=None, rounds=3, problem=None, random=RANDOM_STARTS,
     The unit is one :func:`reference_jacobian` (a plain compiled RK4 of
     the state and its sensitivities, preallocated arrays, called
     directly) at a new configuration, timed side by side with the plans,
-    in CPU time: each algorithm's plans, then the units (``_units``),
-    so that a busy machine slows both alike; the cost is the median over
-    `rounds`. The kernel's share is the time of the bare kernel calls
+    in CPU time: the units (``_units``) just before and just after each
+    algorithm's plans, and their mean is the unit of that chunk, so that
+    a busy or drifting machine slows both alike; the cost is the median
+    over `rounds`. The kernel's share is the time of the bare kernel calls
     the plans made (``njev`` with sensitivities, ``nfev`` state-only),
     over the plans' time. `options` are added to the atlas's plan options
     (e.g. ``{"controller": "doubling"}``). With `compiled` the exponential
@@ -449,13 +450,17 @@ def _plan_cost(method, starts, problems, rounds, kin, points, reference,
     options = {**atlas.ATLAS_OPTIONS, "method": method, **extra}
     ratios, share, in_loop, seconds, res = [], [], [], [], []
     for _ in range(rounds):
-        for alg in paper.ALGORITHMS:     # one chunk: timed, then units
+        for alg in paper.ALGORITHMS:     # one chunk: units, plans, units
+            before = _units(reference, kin, points)
             with _time_in_loop() as spent:
                 t0 = time.process_time()
                 chunk = [plan(pr, algorithm=alg, **options) for pr in problems]
                 t = (time.process_time() - t0) / len(chunk)
             in_loop.append(spent[0] / len(chunk) / t)
-            units = _units(reference, kin, points)
+            after = _units(reference, kin, points)
+            # the mean of the units timed just before and just after the
+            # chunk: a machine whose speed drifts weighs on both alike
+            units = {k: 0.5 * (before[k] + after[k]) for k in before}
             njev = np.mean([r.njev for r in chunk])
             nfev = np.mean([r.nfev for r in chunk])
             ratios.append(t / units["reference"])
