@@ -315,11 +315,13 @@ def arm_lines(arms):
             "(target <= 10 %)"]
 
 
-def _units(reference, kin, points, number=100):
+def _units(reference, kin, points, number=100, start=0):
     """CPU seconds per call of the reference, kin.jacobian and bare kernels.
 
     CPU time of this process (``time.process_time``), so that other
-    processes on the machine weigh on the plans and the units alike.
+    processes on the machine weigh on the plans and the units alike;
+    `number` calls of each at the points from index `start` on, in turn
+    (each call at another configuration than the one before).
     """
     k = kin.kernel
     args = [kin.kernel_arguments(p) for p in points]
@@ -330,10 +332,14 @@ def _units(reference, kin, points, number=100):
     out = {}
     for name, (fn, items) in calls.items():
         t0 = time.process_time()
-        for i in range(number):
+        for i in range(start, start + number):
             fn(items[i % len(items)])
         out[name] = (time.process_time() - t0) / number
     return out
+
+
+#: Calls of each unit timed after every plan of :func:`plan_benchmark`.
+UNIT_CALLS = 2
 
 
 #: Random starts of the plan benchmark: how many, the seed, and the
@@ -369,10 +375,10 @@ def plan_benchmark(grid=None, rounds=3, problem=None, random=RANDOM_STARTS,
     The unit is one :func:`reference_jacobian` (a plain compiled RK4 of
     the state and its sensitivities, preallocated arrays, called
     directly) at a new configuration, timed side by side with the plans,
-    in CPU time: the units (``_units``) just before and just after each
-    algorithm's plans, and their mean is the unit of that chunk, so that
-    a busy or drifting machine slows both alike; the cost is the median
-    over `rounds`. The kernel's share is the time of the bare kernel calls
+    in CPU time: :data:`UNIT_CALLS` calls of each unit (``_units``)
+    after every plan, averaged over each algorithm's chunk of plans, so
+    that a busy machine, or one whose speed drifts within a chunk, slows
+    both alike; the cost is the median over `rounds`. The kernel's share is the time of the bare kernel calls
     the plans made (``njev`` with sensitivities, ``nfev`` state-only),
     over the plans' time. `options` are added to the atlas's plan options
     (e.g. ``{"controller": "doubling"}``). With `compiled` the exponential
@@ -450,17 +456,22 @@ def _plan_cost(method, starts, problems, rounds, kin, points, reference,
     options = {**atlas.ATLAS_OPTIONS, "method": method, **extra}
     ratios, share, in_loop, seconds, res = [], [], [], [], []
     for _ in range(rounds):
-        for alg in paper.ALGORITHMS:     # one chunk: units, plans, units
-            before = _units(reference, kin, points)
+        for alg in paper.ALGORITHMS:     # one chunk: plan, units, plan, ...
+            chunk, t, units = [], 0.0, None
             with _time_in_loop() as spent:
-                t0 = time.process_time()
-                chunk = [plan(pr, algorithm=alg, **options) for pr in problems]
-                t = (time.process_time() - t0) / len(chunk)
-            in_loop.append(spent[0] / len(chunk) / t)
-            after = _units(reference, kin, points)
-            # the mean of the units timed just before and just after the
-            # chunk: a machine whose speed drifts weighs on both alike
-            units = {k: 0.5 * (before[k] + after[k]) for k in before}
+                for i, pr in enumerate(problems):
+                    t0 = time.process_time()
+                    chunk.append(plan(pr, algorithm=alg, **options))
+                    t += time.process_time() - t0
+                    # the units after every plan, so that a machine whose
+                    # speed drifts within a chunk slows both alike
+                    u = _units(reference, kin, points, UNIT_CALLS,
+                               UNIT_CALLS * i)
+                    units = u if units is None else \
+                        {k: units[k] + u[k] for k in u}
+            units = {k: v / len(chunk) for k, v in units.items()}
+            in_loop.append(spent[0] / t)
+            t /= len(chunk)
             njev = np.mean([r.njev for r in chunk])
             nfev = np.mean([r.nfev for r in chunk])
             ratios.append(t / units["reference"])
