@@ -177,7 +177,8 @@ def _source(kin, kernel_name, where):
     re_ = robot.extension.r if robot.extension is not None else robot.arm.r
     lines += ["from mobman.frozen import _pinv_frozen, _extended_frozen, "
               "_adjoint_frozen, all_finite, equal",
-              "from mobman.steppers import _eig_move",
+              "from mobman.steppers import _eig_move, crossing_log, "
+              "crossing_trial, crossing_update",
               "from mobman.jacobian import compiled_dexterity",
               "CACHE = True",
               f"R_, N_, RE_ = {robot.arm.r}, {robot.platform.n}, {re_}",
@@ -198,7 +199,9 @@ def _key(source, fns):
     seen_fns, seen_modules = set(), set()
     for fn in (*fns, frozen._pinv_frozen, frozen._extended_frozen,
                frozen._adjoint_frozen, frozen.all_finite, frozen.equal,
-               jacobian.compiled_dexterity, steppers._eig_move):
+               jacobian.compiled_dexterity, steppers._eig_move,
+               steppers.crossing_log, steppers.crossing_trial,
+               steppers.crossing_update):
         _kernel._reached(fn, h, seen_fns, seen_modules)
     return h.hexdigest()
 

@@ -41,11 +41,10 @@ NON_FINITE, MAX_EVALUATIONS = Status.NON_FINITE, Status.MAX_EVALUATIONS
 def norm(v):
     """The Euclidean norm ``math.sqrt(v @ v)`` of the error vector `v`.
 
-    One expression for ||e|| at a point (:class:`FlowPoint`) and for the
-    exponential stepper's deviation and crossing search; the compiled plan
-    loop writes the same (``mobman/loop_template.py``), so that both paths
-    give the same bits. (The SciPy steppers' crossing keeps
-    ``np.linalg.norm``.)"""
+    One expression for ||e|| at a point (:class:`FlowPoint`), for the
+    exponential stepper's deviation and for every stepper's crossing search;
+    the compiled plan loop writes the same (``mobman/loop_template.py``), so
+    that both paths give the same bits."""
     return math.sqrt(v @ v)
 
 

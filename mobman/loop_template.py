@@ -21,8 +21,9 @@ the same operations in the same order on the same compiled functions
 compiled_dexterity`), with NumPy's eigenvector layout, so that a run gives
 the Python path's numbers bit for bit (``tests/test_compiled_loop.py``
 compares every history). The step that crosses tol is cut back to the
-crossing by :func:`_crossing`, :func:`mobman.steppers.search_crossing`
-with the same logarithm. It leaves everything that is not the common
+crossing by :func:`_crossing`, the search of
+:func:`mobman.steppers.search_crossing` on its own compiled steps
+(``crossing_log``, ``crossing_trial``, ``crossing_update``). It leaves everything that is not the common
 case to the Python path: it returns, with the run's state, at the start of
 any step that would fail (a singular configuration, a value that is not
 finite, a step below the floor, the evaluation budget spent, a trial point
@@ -70,14 +71,6 @@ def _factor(ratio, most, target, least):
 
 
 @numba.njit(cache=CACHE)
-def _log(x):
-    """:func:`mobman.steppers.crossing_log`."""
-    if x > 0.0:
-        return math.log(x)
-    return -math.inf if x == 0.0 else math.nan
-
-
-@numba.njit(cache=CACHE)
 def _crossing(c, q0, phi, hs, m, nb, ap, yd, nu, start_p, G, V, lam, ve,
               gamma, step_h, err_lo, err_hi, tol, iterations, accuracy,
               last):
@@ -91,16 +84,14 @@ def _crossing(c, q0, phi, hs, m, nb, ap, yd, nu, start_p, G, V, lam, ve,
     then the caller's to undo.
     """
     lo, hi = 0.0, step_h
-    f_lo, f_hi = _log(err_lo / tol), _log(err_hi / tol)
+    f_lo, f_hi = crossing_log(err_lo / tol), crossing_log(err_hi / tol)
     side, width = 0, 1e-12 * (hi - lo)
     nfev = 0
     last_any = last
     for _ in range(iterations):
         if f_hi > -accuracy or hi - lo <= width:
             break
-        s = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
-        if not lo < s < hi:
-            s = 0.5 * (lo + hi)
+        s = crossing_trial(lo, hi, f_lo, f_hi)
         p_s, _, _ = _eig_move(start_p, G, V, lam, ve, gamma * s)
         if not all_finite(p_s) or equal(p_s, last) or equal(p_s, last_any):
             return False, s, p_s, nfev
@@ -111,17 +102,9 @@ def _crossing(c, q0, phi, hs, m, nb, ap, yd, nu, start_p, G, V, lam, ve,
         if not all_finite(y_s):
             return False, s, p_s, nfev
         e_s = y_s - yd
-        f = _log(math.sqrt(e_s @ e_s) / tol)
-        if f < 0.0:
-            hi, f_hi = s, f
-            if side == -1:
-                f_lo *= 0.5
-            side = -1
-        else:
-            lo, f_lo = s, f
-            if side == 1:
-                f_hi *= 0.5
-            side = 1
+        f = crossing_log(math.sqrt(e_s @ e_s) / tol)
+        lo, hi, f_lo, f_hi, side = crossing_update(lo, hi, f_lo, f_hi, side,
+                                                   s, f)
     p_hi, _, _ = _eig_move(start_p, G, V, lam, ve, gamma * hi)
     return True, hi, p_hi, nfev
 

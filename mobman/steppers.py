@@ -29,7 +29,8 @@ from .status import Status
 
 __all__ = ["Stepper", "ScipyStepper", "Euler", "Exponential", "METHODS",
            "SINGULAR", "UNSTABLE", "STEP_FLOOR", "FLOW_RTOL", "FLOW_ATOL",
-           "search_crossing", "crossing_log"]
+           "search_crossing", "crossing_log", "crossing_trial",
+           "crossing_update"]
 
 #: Statuses of a run that met a singular configuration, of a fixed-step
 #: run past its stability limit, of one whose step fell below the floor
@@ -211,23 +212,19 @@ def search_crossing(error, lo, hi, err_lo, err_hi, tol):
     for _ in range(CROSSING_ITERATIONS):
         if f_hi > -CROSSING_RTOL or hi - lo <= width:
             break
-        s = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
-        if not lo < s < hi:
-            s = 0.5 * (lo + hi)
+        s = crossing_trial(lo, hi, f_lo, f_hi)
         f = crossing_log(error(s) / tol)
-        if f < 0.0:
-            hi, f_hi = s, f
-            if side == -1:
-                f_lo *= 0.5      # Illinois: do not let one end stick
-            side = -1
-        else:
-            lo, f_lo = s, f
-            if side == 1:
-                f_hi *= 0.5
-            side = 1
+        lo, hi, f_lo, f_hi, side = crossing_update(lo, hi, f_lo, f_hi, side,
+                                                   s, f)
     return hi
 
 
+# The three steps of the search are compiled so that the compiled plan loop
+# (mobman/loop_template.py) calls these very functions: one text of the
+# search's arithmetic, the same bits on both paths.
+
+@guarded_cache
+@numba.njit(cache=True)
 def crossing_log(x):
     """ln x of :func:`search_crossing`: the C library's; -inf at 0, and NaN
     at NaN (as NumPy's), so that a NaN error is never taken for one below
@@ -235,6 +232,39 @@ def crossing_log(x):
     if x > 0.0:
         return math.log(x)
     return -math.inf if x == 0.0 else math.nan
+
+
+@guarded_cache
+@numba.njit(cache=True)
+def crossing_trial(lo, hi, f_lo, f_hi):
+    """The next point of :func:`search_crossing`: where the chord through
+    (lo, f_lo) and (hi, f_hi) crosses zero, or the midpoint when that is
+    not inside (lo, hi) (a NaN end)."""
+    s = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
+    if not lo < s < hi:
+        s = 0.5 * (lo + hi)
+    return s
+
+
+@guarded_cache
+@numba.njit(cache=True)
+def crossing_update(lo, hi, f_lo, f_hi, side, s, f):
+    """(lo, hi, f_lo, f_hi, side) after the value f = ln(||e(s)|| / tol) at
+    the trial point s: s replaces the end on its side of zero; when the same
+    end moves twice in a row (``side`` is the end that moved last, -1 for
+    hi, 1 for lo, 0 at first), the other end's value is halved (the
+    Illinois rule), so that regula falsi does not creep from one side."""
+    if f < 0.0:
+        hi, f_hi = s, f
+        if side == -1:
+            f_lo *= 0.5
+        side = -1
+    else:
+        lo, f_lo = s, f
+        if side == 1:
+            f_hi *= 0.5
+        side = 1
+    return lo, hi, f_lo, f_hi, side
 
 
 class ScipyStepper(Stepper):
@@ -271,7 +301,7 @@ class ScipyStepper(Stepper):
     def crossing(self, tol):
         sol = self._ode.dense_output()
         s = search_crossing(
-            lambda th: np.linalg.norm(self.flow.error(sol(th))),
+            lambda th: norm(self.flow.error(sol(th))),
             self.theta_old, self.theta, self.err_old, self.point.err, tol)
         return s, sol(s)
 

@@ -156,14 +156,18 @@ def test_the_loop_cuts_the_step_back_to_the_crossing_itself(algorithm,
     assert used == [False, True] * len(STARTS)
 
 
-def test_the_loops_log_is_the_python_searchs():
+def test_the_loops_search_steps_are_the_python_searchs():
+    # one text of the search's arithmetic: the loop module calls the very
+    # compiled functions that steppers.search_crossing calls
     from test_engine import c_library_logs
     loop = compiled_loop._load(paper.problem("P").kinematics())
+    for name in ("crossing_log", "crossing_trial", "crossing_update"):
+        assert getattr(loop, name) is getattr(steppers, name)
     differ, logs, some, some_logs = c_library_logs()
-    assert [loop._log(v) for v in differ] == logs == \
-        [steppers.crossing_log(v) for v in differ]
-    assert [loop._log(v) for v in some] == some_logs
-    assert loop._log(0.0) == -math.inf and math.isnan(loop._log(math.nan))
+    assert [loop.crossing_log(v) for v in differ] == logs
+    assert [loop.crossing_log(v) for v in some] == some_logs
+    assert loop.crossing_log(0.0) == -math.inf
+    assert math.isnan(loop.crossing_log(math.nan))
 
 
 def test_a_crossing_over_the_budget_is_the_python_paths_search(monkeypatch):

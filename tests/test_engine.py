@@ -243,6 +243,36 @@ def test_crossing_log_is_the_c_librarys_where_numpys_differs():
     assert math.isnan(crossing_log(math.nan))
 
 
+def test_crossing_update_halves_the_end_that_stays_put():
+    # s below the crossing (f < 0) replaces hi; a second move of hi in a
+    # row halves f_lo (Illinois), a move of lo after it does not halve f_hi
+    from mobman.steppers import crossing_trial, crossing_update
+    state = crossing_update(0.0, 1.0, 2.0, -1.0, 0, 0.6, -0.5)
+    assert state == (0.0, 0.6, 2.0, -0.5, -1)
+    state = crossing_update(*state, 0.4, -0.25)
+    assert state == (0.0, 0.4, 1.0, -0.25, -1)
+    assert crossing_update(*state, 0.2, 0.5) == (0.2, 0.4, 0.5, -0.25, 1)
+    assert crossing_update(0.2, 0.4, 0.5, -0.25, 1, 0.3, 0.1) == \
+        (0.3, 0.4, 0.1, -0.125, 1)
+    # the chord's zero, and the midpoint where the chord has none inside
+    assert crossing_trial(0.0, 1.0, 1.0, -1.0) == 0.5
+    assert crossing_trial(0.0, 1.0, 3.0, -1.0) == 0.75
+    assert crossing_trial(0.0, 1.0, math.nan, -1.0) == 0.5
+
+
+def test_crossing_search_with_the_illinois_rule_does_not_creep():
+    # ln(||e|| / tol) = exp(5 (0.3 - s)) - 1, convex in s: plain regula
+    # falsi moves hi only, a little each time (28 evaluations to stop);
+    # with the halving, lo moves too (9)
+    calls = []
+    def err(s):
+        calls.append(s)
+        return 0.01 * math.exp(math.exp(5.0 * (0.3 - s)) - 1.0)
+    s = search_crossing(err, 0.0, 1.0, err(0.0), err(1.0), 0.01)
+    assert err(s) < 0.01 and 0.3 < s < 0.3 + 1e-6
+    assert len(calls) - 3 < 15
+
+
 def test_crossing_search_never_takes_a_nan_error_for_one_below_tol():
     def err(s):
         return math.nan if 2.0 < s < 5.0 else (1.0 if s <= 2.0 else 0.001)
