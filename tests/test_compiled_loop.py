@@ -228,8 +228,6 @@ def test_the_loops_crossing_finishes_the_plain_case():
                                    0.0, 1.0, args[16], args[17], args[18])
     assert ok and s == ref and 0.0 < s < 1.0 and nfev >= 1
     assert np.array_equal(p_s, move(s))
-    # (the branch for a later trial point equal to the last one evaluated,
-    # last_any, is not reached by these cases)
 
 
 def test_the_loops_crossing_hands_back_a_point_the_python_path_keeps():
@@ -258,6 +256,21 @@ def test_the_loops_crossing_hands_back_an_output_that_is_not_finite():
     assert np.isfinite(first).all()
     ok, s, p_s, nfev = loop._crossing(*args)
     assert not ok and nfev == 1 and s == s0 and np.array_equal(p_s, first)
+
+
+def test_the_loops_crossing_hands_back_a_point_it_has_just_evaluated():
+    # gamma so small that every trial point rounds to the step's start (a
+    # start with no zero coordinate, which any move would change): the
+    # first is evaluated, the second is that same point, which the Python
+    # path's kinematics keeps (its memo): the loop hands the step back with
+    # the one evaluation
+    start = paper.problem("P").p0.copy()
+    start[start == 0.0] = 0.5
+    loop, args, s0, first = _crossing_case(start)
+    args[14] = 1e-300                            # gamma
+    ok, s, p_s, nfev = loop._crossing(*args)
+    assert not ok and nfev == 1 and 0.0 < s < 1.0 and s != s0
+    assert np.array_equal(p_s, start)
 
 
 @pytest.mark.parametrize("algorithm", paper.ALGORITHMS)
