@@ -601,6 +601,78 @@ def test_clearance_labels_keep_apart_and_inside_their_axes():
         assert laid and all(_apart_and_inside(f, b, m) for f, b, m in laid)
 
 
+def _one_label(mark_size):
+    """Axes with one clearance label at (0, 0), set off to the right, and a
+    mark of `mark_size` points at that point."""
+    from mobman.figures.scene import LABEL_GID, _offset
+    fig = Figure(figsize=(4.0, 4.0), dpi=100)
+    ax = fig.add_subplot(xlim=(-10.0, 10.0), ylim=(-10.0, 10.0))
+    ax.plot([0.0], [0.0], "s", ms=mark_size)
+    label = ax.annotate("clearance 0.10\n(circles[0])", (0.0, 0.0),
+                        xytext=(0.0, 0.0), textcoords="offset points", fontsize="x-small",
+                        gid=LABEL_GID)
+    _offset(label, np.array([1.0, 0.0]))
+    return fig, ax, label
+
+
+def test_a_label_with_no_free_place_nearby_goes_farther_with_a_leader():
+    from mobman.figures import separate_labels
+    from mobman.figures.scene import LABEL_OFFSET, LEADER_GID
+    leaders = lambda ax: [t for t in ax.texts if t.get_gid() == LEADER_GID]
+    # a mark of half-size 26 pt covers every place at 16 pt; at 32 pt the
+    # label's own side is free
+    fig, ax, label = _one_label(52.0)
+    separate_labels(fig)
+    fig.draw_without_rendering()
+    assert np.allclose(label.xyann, (2 * LABEL_OFFSET, 0.0))
+    assert not label.get_window_extent().overlaps(ax.lines[0].get_window_extent())
+    assert len(leaders(ax)) == 1 and leaders(ax)[0].xy == label.xy
+    separate_labels(fig)                          # again: still one leader
+    assert len(leaders(ax)) == 1
+    # with a small mark the label stays at its own side, with no leader
+    fig, ax, label = _one_label(6.0)
+    assert separate_labels(fig) == 0
+    assert np.allclose(label.xyann, (LABEL_OFFSET, 0.0)) and not leaders(ax)
+
+
+def test_labels_are_placed_in_the_order_that_keeps_them_nearest():
+    # label 0 drawn first takes its first place, the only near place of
+    # label 1, which must then go twice as far; the other order leaves
+    # both near
+    from matplotlib.transforms import Bbox
+    from mobman.figures.scene import _arrange
+    box = lambda x: Bbox([[x, 0.0], [x + 1.0, 1.0]])
+    boxes = [[box(0.0), box(5.0)], [box(0.5), box(10.0)]]
+    alone = [[0.0, 0.0], [0.0, 0.0]]
+    tries = [[np.array([1.0, 0.0]), np.array([0.0, 1.0])],
+             [np.array([1.0, 0.0]), np.array([2.0, 0.0])]]
+    assert _arrange((0, 1), boxes, alone, tries) == (0.0, 3.0, [0, 1])
+    assert _arrange((1, 0), boxes, alone, tries) == (0.0, 2.0, [1, 0])
+
+
+def test_chapter_13_panel_p_labels_cover_no_mark(monkeypatch):
+    # Fig. 13.1's panel P: the two labels crowd each other below the circle;
+    # in the order drawn the black one covered the green cross (or, moved
+    # off it, pushed the green label across the name "circles[0]"); every
+    # order tried, both labels are clear of every mark, name and each other
+    from mobman import obstacles_report as report
+    from mobman.figures import scene as sc
+    runs = report.scene_runs(paper_scene(), starts=("P",), method="exponential")
+    paths = {"P": {r: res.trajectory[["q1", "q2"]].to_numpy()
+                   for (_, r), (res, _) in runs.items()}}
+
+    def clear(fig):
+        ((frame, boxes, marks),) = _label_boxes(fig, marks=True)[:1]
+        ax = fig.axes[0]
+        names = [t.get_window_extent() for t in ax.texts if t.get_gid() == sc.NAME_GID]
+        points = [m.get_window_extent() for m in ax.lines if len(m.get_xdata()) == 1]
+        return len(boxes) == 2 and _apart_and_inside(frame, boxes, [*names, *points])
+
+    assert clear(sc.scene_panels(paper_scene(), paths))
+    monkeypatch.setattr(sc, "MAX_PERMUTED", 0)            # the order drawn only
+    assert not clear(sc.scene_panels(paper_scene(), paths))
+
+
 def test_swept_footprint_has_add_patch_s_limits_and_pixels():
     # _add_swept skips add_patch's Bezier extrema; the data limits must be
     # those add_patch gives, and so the autoscaled view and the pixels

@@ -1,5 +1,7 @@
 """A scene seen from above: obstacles, swept footprints, closest approach."""
 
+import itertools
+
 import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
@@ -30,10 +32,21 @@ LABEL_OFFSET = 16
 LABEL_GID, MARK_GID = "mobman-clearance", "mobman-closest-approach"
 #: The gid of an obstacle's name (labels keep off it too).
 NAME_GID = "mobman-obstacle-name"
+#: The gid of the thin line from a label set farther off to its point.
+LEADER_GID = "mobman-clearance-leader"
 #: Where :func:`separate_labels` tries a label: its own side (away from
 #: the obstacle), mirrored left-right, up-down, both, then right, left, up
-#: and down of its point (factors of its own side, and unit vectors).
+#: and down of its point, then the four diagonals (factors of its own side,
+#: and unit vectors); all of them at LABEL_OFFSET, then at 2 and 3 times it
+#: (:data:`_DISTANCES`), where a leader line joins label and point.
 _PLACES = ((1, 1), (-1, 1), (1, -1), (-1, -1))
+_DIAGONALS = tuple((sx * 0.5 ** 0.5, sy * 0.5 ** 0.5)
+                   for sy in (-1, 1) for sx in (1, -1))
+_DISTANCES = (1.0, 2.0, 3.0)
+#: Up to this many labels in one axes, :func:`separate_labels` places them
+#: in every order and keeps the arrangement that overlaps least, then the
+#: one with the labels nearest their points; beyond it, in the order drawn.
+MAX_PERMUTED = 5
 _SIDES = ((1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0))
 
 
@@ -248,13 +261,27 @@ def _label(ax, scene, group):
 
 
 def _offset(label, away):
-    """Set `label` off its point by LABEL_OFFSET along the unit vector
-    `away`, aligned so that it extends away from the point."""
+    """Set `label` off its point by LABEL_OFFSET times the vector `away`
+    (a unit vector times a distance of :data:`_DISTANCES`), aligned so
+    that it extends away from the point."""
     label.xyann = tuple(LABEL_OFFSET * away)
-    label.set_horizontalalignment("left" if away[0] > 0.3 else "right"
-                                  if away[0] < -0.3 else "center")
-    label.set_verticalalignment("bottom" if away[1] > 0.3 else "top"
-                                if away[1] < -0.3 else "center")
+    d = np.hypot(*away)
+    label.set_horizontalalignment("left" if away[0] > 0.3 * d else "right"
+                                  if away[0] < -0.3 * d else "center")
+    label.set_verticalalignment("bottom" if away[1] > 0.3 * d else "top"
+                                if away[1] < -0.3 * d else "center")
+
+
+def _leader(ax, label):
+    """A thin line from `label`, set farther off than LABEL_OFFSET, to its
+    point (an artist of its own, so that the label's box stays the text's)."""
+    leader = ax.annotate("", label.xy, xytext=label.xyann,
+                         textcoords="offset points", gid=LEADER_GID,
+                         zorder=Z_MARK, annotation_clip=False,
+                         arrowprops=dict(arrowstyle="-", lw=0.6,
+                                         color=label.get_color(),
+                                         shrinkA=0.0, shrinkB=5.0))
+    leader.set_in_layout(False)       # the layout the labels were placed in
 
 
 def separate_labels(fig):
@@ -262,12 +289,19 @@ def separate_labels(fig):
     closest approaches' crosses, the starts, ends and the goal) and the
     obstacles' names, and inside their axes.
 
-    Run once the figure is laid out (it lays it out first). Each label, in
-    the order drawn, tries its own side (away from its obstacle), that
-    side mirrored left-right, up-down and both, then right, left, above
-    and below its point, and takes the first placement inside the axes
-    that overlaps no label placed before it, no mark and no obstacle's
-    name; where none is free, the one that overlaps least.
+    Run once the figure is laid out (it lays it out first). Each label
+    tries its own side (away from its obstacle), that side mirrored
+    left-right, up-down and both, then right, left, above and below its
+    point and the four diagonals, first at LABEL_OFFSET from its point,
+    then twice and three times as far, and takes the first placement
+    inside the axes that overlaps no label placed before it, no mark and
+    no obstacle's name; where none is free, the one that overlaps least.
+    The labels of one axes are placed one after another in every order
+    (up to :data:`MAX_PERMUTED` labels; else in the order drawn), and the
+    arrangement that overlaps least is kept, of equals the one whose labels
+    are nearest their points, then the first order. A label set farther
+    off than LABEL_OFFSET gets a thin line to its point. Running it again
+    places the labels afresh.
     :func:`scene_figure` (on a figure of its own) and :func:`scene_panels`
     call it; a caller who draws a scene into axes of their own calls it
     when their figure is complete.
@@ -283,24 +317,60 @@ def separate_labels(fig):
                  if len(m.get_xdata()) == 1]
         marks += [t.get_window_extent() for t in ax.texts
                   if t.get_gid() == NAME_GID]
-        placed = []
-        for label in [t for t in ax.texts if t.get_gid() == LABEL_GID]:
-            away = np.array(label.xyann, dtype=float) / LABEL_OFFSET
-            tries = [away * f for f in _PLACES] + [np.array(d) for d in _SIDES]
-            best = None
-            for k, place in enumerate(tries):
+        for leader in [t for t in ax.texts if t.get_gid() == LEADER_GID]:
+            leader.remove()                 # from an earlier call
+        labels = [t for t in ax.texts if t.get_gid() == LABEL_GID]
+        # every label's tries, their boxes and what each costs without the
+        # other labels
+        tries = [_tries(label) for label in labels]
+        boxes, alone = [], []
+        for label, places in zip(labels, tries):
+            boxes.append([])
+            alone.append([])
+            for place in places:
                 _offset(label, place)
                 box = label.get_window_extent()
-                cost = _outside(box, frame) + sum(
-                    _overlap(box, b) for b in (*placed, *marks))
-                if best is None or cost < best[0]:
-                    best = (cost, k, place)
-                if cost == 0.0:
-                    break
-            _offset(label, best[2])
-            moved += best[1] > 0
-            placed.append(label.get_window_extent())
+                boxes[-1].append(box)
+                alone[-1].append(_outside(box, frame) + sum(
+                    _overlap(box, b) for b in marks))
+        orders = (itertools.permutations(range(len(labels)))
+                  if len(labels) <= MAX_PERMUTED else [range(len(labels))])
+        best = min((_arrange(order, boxes, alone, tries) for order in orders),
+                   key=lambda a: a[:2])
+        for i, (label, k) in enumerate(zip(labels, best[2])):
+            _offset(label, tries[i][k])
+            moved += k > 0
+            if np.hypot(*tries[i][k]) > 1.5:
+                _leader(ax, label)
     return moved
+
+
+def _tries(label):
+    """The placements :func:`separate_labels` tries for `label`, in order
+    (vectors of offsets in units of LABEL_OFFSET)."""
+    away = np.array(label.xyann, dtype=float)
+    away /= np.hypot(*away)
+    own = list(dict.fromkeys((float(away[0] * fx), float(away[1] * fy))
+                             for fx, fy in _PLACES))
+    sides = [*own, *(d for d in _SIDES if d not in own), *_DIAGONALS]
+    return [np.array(d) * r for r in _DISTANCES for d in sides]
+
+
+def _arrange(order, boxes, alone, tries):
+    """(total overlap, total distance, chosen try of each label) when the
+    labels are placed one by one in `order`, each at its first free try
+    given the labels placed before it (or its least overlapping one)."""
+    placed, chosen, total = [], [0] * len(boxes), 0.0
+    for i in order:
+        costs = [alone[i][k] + sum(_overlap(box, b) for b in placed)
+                 for k, box in enumerate(boxes[i])]
+        free = [k for k, c in enumerate(costs) if c == 0.0]
+        k = free[0] if free else int(np.argmin(costs))
+        chosen[i] = k
+        total += costs[k]
+        placed.append(boxes[i][k])
+    distance = sum(float(np.hypot(*tries[i][k])) for i, k in enumerate(chosen))
+    return total, distance, chosen
 
 
 def _overlap(a, b):
