@@ -42,7 +42,8 @@ def norm(v):
     """The Euclidean norm ``math.sqrt(v @ v)`` of the error vector `v`.
 
     One expression for ||e|| at a point (:class:`FlowPoint`), for the
-    exponential stepper's deviation and for every stepper's crossing search;
+    exponential stepper's deviation and for the crossing search of the
+    exponential and the SciPy steppers (Euler's does none);
     the compiled plan loop writes the same (``mobman/loop_template.py``), so
     that both paths give the same bits."""
     return math.sqrt(v @ v)

@@ -23,8 +23,8 @@ the Python path's numbers bit for bit (``tests/test_compiled_loop.py``
 compares every history). The step that crosses tol is cut back to the
 crossing by :func:`_crossing`, the search of
 :func:`mobman.steppers.search_crossing` on its own compiled steps
-(``crossing_log``, ``crossing_trial``, ``crossing_update``). It leaves everything that is not the common
-case to the Python path: it returns, with the run's state, at the start of
+(``crossing_log``, ``crossing_trial``, ``crossing_update``). It leaves
+everything that is not the common case to the Python path: it returns, with the run's state, at the start of
 any step that would fail (a singular configuration, a value that is not
 finite, a step below the floor, the evaluation budget spent, a trial point
 equal to a point the Python flow keeps) and, after the step that crosses
@@ -130,8 +130,9 @@ def run(c, q0, phi, hs, m, nb, ap, ep, yd, p, traj, S, J, y, counts,
     HANDOVER_ (the next step is Python's), CROSSING_ (the last step ended
     below tol and its crossing search is Python's: :func:`_crossing`
     could not finish it) or STOPPED_ (``status`` says why); ``rows`` the
-    recorded points (theta, error, dexterity, e, p); ``w0`` the first row of the stall window; ``scalars`` (theta, h,
-    ratio, h_last, nsteps, njev, nfev, theta_old, step_h, err_old) with
+    recorded points (theta, error, dexterity, e, p); ``w0`` the first row
+    of the stall window; ``scalars`` (theta, h, ratio, h_last, nsteps,
+    njev, nfev, theta_old, step_h, err_old) with
     njev and nfev the integrations done here; ``point`` (p, trajectory,
     S, J, y) where the run stands; ``start`` (p, G, V, lam, ve) of the
     frozen flow of the last step.

@@ -226,9 +226,11 @@ def search_crossing(error, lo, hi, err_lo, err_hi, tol):
 @guarded_cache
 @numba.njit(cache=True)
 def crossing_log(x):
-    """ln x of :func:`search_crossing`: the C library's; -inf at 0, and NaN
-    at NaN (as NumPy's), so that a NaN error is never taken for one below
-    tol."""
+    """ln x of :func:`search_crossing` for a float64 x: the C library's;
+    -inf at 0, and NaN at NaN (as NumPy's), so that a NaN error is never
+    taken for one below tol. (Compiled: numba types the argument, so a
+    float32 would take the float32 log, and an object that is not a number
+    of NumPy's or Python's is refused.)"""
     if x > 0.0:
         return math.log(x)
     return -math.inf if x == 0.0 else math.nan
@@ -250,7 +252,8 @@ def crossing_trial(lo, hi, f_lo, f_hi):
 @numba.njit(cache=True)
 def crossing_update(lo, hi, f_lo, f_hi, side, s, f):
     """(lo, hi, f_lo, f_hi, side) after the value f = ln(||e(s)|| / tol) at
-    the trial point s: s replaces the end on its side of zero; when the same
+    the trial point s: s replaces hi where f < 0 and lo otherwise (a NaN f
+    among them, so that a NaN error never ends the search); when the same
     end moves twice in a row (``side`` is the end that moved last, -1 for
     hi, 1 for lo, 0 at first), the other end's value is halved (the
     Illinois rule), so that regula falsi does not creep from one side."""

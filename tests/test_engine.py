@@ -255,9 +255,14 @@ def test_crossing_update_halves_the_end_that_stays_put():
     assert crossing_update(0.2, 0.4, 0.5, -0.25, 1, 0.3, 0.1) == \
         (0.3, 0.4, 0.1, -0.125, 1)
     # the chord's zero, and the midpoint where the chord has none inside
-    assert crossing_trial(0.0, 1.0, 1.0, -1.0) == 0.5
+    # (its zero outside (lo, hi), or a NaN end)
+    assert crossing_trial(0.0, 1.0, 1.0, -3.0) == 0.25
     assert crossing_trial(0.0, 1.0, 3.0, -1.0) == 0.75
+    assert crossing_trial(0.0, 1.0, 1.0, 2.0) == 0.5
     assert crossing_trial(0.0, 1.0, math.nan, -1.0) == 0.5
+    # a NaN value replaces lo (never hi: a NaN error is not below tol)
+    state = crossing_update(0.0, 1.0, 2.0, -1.0, 0, 0.5, math.nan)
+    assert state[:2] == (0.5, 1.0) and math.isnan(state[2]) and state[3:] == (-1.0, 1)
 
 
 def test_crossing_search_with_the_illinois_rule_does_not_creep():

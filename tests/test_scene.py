@@ -627,12 +627,17 @@ def test_a_label_with_no_free_place_nearby_goes_farther_with_a_leader():
     assert np.allclose(label.xyann, (2 * LABEL_OFFSET, 0.0))
     assert not label.get_window_extent().overlaps(ax.lines[0].get_window_extent())
     assert len(leaders(ax)) == 1 and leaders(ax)[0].xy == label.xy
+    assert not leaders(ax)[0].get_in_layout()    # the layout stays the one placed in
     separate_labels(fig)                          # again: still one leader
     assert len(leaders(ax)) == 1
     # with a small mark the label stays at its own side, with no leader
     fig, ax, label = _one_label(6.0)
     assert separate_labels(fig) == 0
     assert np.allclose(label.xyann, (LABEL_OFFSET, 0.0)) and not leaders(ax)
+    # a label set off by nothing takes _label's default side, below
+    label.xyann = (0.0, 0.0)
+    separate_labels(fig)
+    assert np.allclose(label.xyann, (0.0, -LABEL_OFFSET))
 
 
 def test_labels_are_placed_in_the_order_that_keeps_them_nearest():

@@ -275,9 +275,10 @@ def _offset(label, away):
 def _leader(ax, label):
     """A thin line from `label`, set farther off than LABEL_OFFSET, to its
     point (an artist of its own, so that the label's box stays the text's)."""
-    leader = ax.annotate("", label.xy, xytext=label.xyann,
-                         textcoords="offset points", gid=LEADER_GID,
-                         zorder=Z_MARK, annotation_clip=False,
+    leader = ax.annotate("", label.xy, xycoords=label.xycoords,
+                         xytext=label.xyann, textcoords="offset points",
+                         gid=LEADER_GID, zorder=Z_MARK,
+                         annotation_clip=label.get_annotation_clip(),
                          arrowprops=dict(arrowstyle="-", lw=0.6,
                                          color=label.get_color(),
                                          shrinkA=0.0, shrinkB=5.0))
@@ -290,22 +291,24 @@ def separate_labels(fig):
     obstacles' names, and inside their axes.
 
     Run once the figure is laid out (it lays it out first). Each label
-    tries its own side (away from its obstacle), that side mirrored
-    left-right, up-down and both, then right, left, above and below its
-    point and the four diagonals, first at LABEL_OFFSET from its point,
-    then twice and three times as far, and takes the first placement
-    inside the axes that overlaps no label placed before it, no mark and
-    no obstacle's name; where none is free, the one that overlaps least.
-    The labels of one axes are placed one after another in every order
-    (up to :data:`MAX_PERMUTED` labels; else in the order drawn), and the
-    arrangement that overlaps least is kept, of equals the one whose labels
-    are nearest their points, then the first order. A label set farther
-    off than LABEL_OFFSET gets a thin line to its point. Running it again
-    places the labels afresh.
+    tries its own side (the side it is set off to when this is called: for
+    a label of :func:`scene_figure`, away from its obstacle), that side
+    mirrored left-right, up-down and both, then right, left, above and
+    below its point and the four diagonals, first at LABEL_OFFSET from its
+    point, then twice and three times as far, and takes the first
+    placement inside the axes that overlaps no label placed before it, no
+    mark and no obstacle's name; where none is free, the one that overlaps
+    least. The labels of one axes are placed one after another in every
+    order (up to :data:`MAX_PERMUTED` labels; else in the order drawn), and
+    the arrangement that overlaps least is kept, of equals the one whose
+    labels are nearest their points, then the first order. A label set
+    farther off than LABEL_OFFSET gets a thin line to its point. Running it
+    again starts from where the labels are (and draws their lines again).
     :func:`scene_figure` (on a figure of its own) and :func:`scene_panels`
     call it; a caller who draws a scene into axes of their own calls it
     when their figure is complete.
-    Returns the number of labels moved off their own side.
+    Returns the number of labels set off in another direction than their
+    own side (at any distance).
     """
     fig.draw_without_rendering()
     moved = 0
@@ -339,7 +342,7 @@ def separate_labels(fig):
                    key=lambda a: a[:2])
         for i, (label, k) in enumerate(zip(labels, best[2])):
             _offset(label, tries[i][k])
-            moved += k > 0
+            moved += k % (len(tries[i]) // len(_DISTANCES)) != 0
             if np.hypot(*tries[i][k]) > 1.5:
                 _leader(ax, label)
     return moved
@@ -349,7 +352,8 @@ def _tries(label):
     """The placements :func:`separate_labels` tries for `label`, in order
     (vectors of offsets in units of LABEL_OFFSET)."""
     away = np.array(label.xyann, dtype=float)
-    away /= np.hypot(*away)
+    norm = np.hypot(*away)
+    away = away / norm if norm > 1e-9 else np.array([0.0, -1.0])   # as _label
     own = list(dict.fromkeys((float(away[0] * fx), float(away[1] * fy))
                              for fx, fy in _PLACES))
     sides = [*own, *(d for d in _SIDES if d not in own), *_DIAGONALS]
