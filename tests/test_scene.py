@@ -640,6 +640,20 @@ def test_a_label_with_no_free_place_nearby_goes_farther_with_a_leader():
     assert np.allclose(label.xyann, (0.0, -LABEL_OFFSET))
 
 
+def test_a_leader_line_keeps_off_other_marks(monkeypatch):
+    # boxed in as above, the label's own side at 32 pt is free, but its
+    # leader would cross a small mark between the big one's edge and the
+    # label: the label takes the mirrored side instead; priced at nothing,
+    # the leader would cross it
+    from mobman.figures import scene as sc
+    for cost, side in ((sc.LEADER_COST, -1.0), (0.0, 1.0)):
+        monkeypatch.setattr(sc, "LEADER_COST", cost)
+        fig, ax, label = _one_label(52.0)
+        ax.plot([2.0], [0.0], "o", ms=6.0)
+        sc.separate_labels(fig)
+        assert np.allclose(label.xyann, (side * 2 * sc.LABEL_OFFSET, 0.0))
+
+
 def test_labels_are_placed_in_the_order_that_keeps_them_nearest():
     # label 0 drawn first takes its first place, the only near place of
     # label 1, which must then go twice as far; the other order leaves

@@ -43,6 +43,10 @@ _PLACES = ((1, 1), (-1, 1), (1, -1), (-1, -1))
 _DIAGONALS = tuple((sx * 0.5 ** 0.5, sy * 0.5 ** 0.5)
                    for sy in (-1, 1) for sx in (1, -1))
 _DISTANCES = (1.0, 2.0, 3.0)
+#: A leader line's cost (pixels^2, as an overlap) for each of its
+#: LEADER_SAMPLES points, spread over its outer three quarters, that lies
+#: in a mark or an obstacle's name.
+LEADER_COST, LEADER_SAMPLES = 100.0, 16
 #: Up to this many labels in one axes, :func:`separate_labels` places them
 #: in every order and keeps the arrangement that overlaps least, then the
 #: one with the labels nearest their points; beyond it, in the order drawn.
@@ -297,8 +301,8 @@ def separate_labels(fig):
     below its point and the four diagonals, first at LABEL_OFFSET from its
     point, then twice and three times as far, and takes the first
     placement inside the axes that overlaps no label placed before it, no
-    mark and no obstacle's name; where none is free, the one that overlaps
-    least. The labels of one axes are placed one after another in every
+    mark and no obstacle's name and whose leader line (see below) crosses
+    no mark or name; where none is free, the one that overlaps least. The labels of one axes are placed one after another in every
     order (up to :data:`MAX_PERMUTED` labels; else in the order drawn), and
     the arrangement that overlaps least is kept, of equals the one whose
     labels are nearest their points, then the first order. A label set
@@ -335,7 +339,8 @@ def separate_labels(fig):
                 box = label.get_window_extent()
                 boxes[-1].append(box)
                 alone[-1].append(_outside(box, frame) + sum(
-                    _overlap(box, b) for b in marks))
+                    _overlap(box, b) for b in marks)
+                    + _crossed(label, place, marks))
         orders = (itertools.permutations(range(len(labels)))
                   if len(labels) <= MAX_PERMUTED else [range(len(labels))])
         best = min((_arrange(order, boxes, alone, tries) for order in orders),
@@ -358,6 +363,20 @@ def _tries(label):
                              for fx, fy in _PLACES))
     sides = [*own, *(d for d in _SIDES if d not in own), *_DIAGONALS]
     return [np.array(d) * r for r in _DISTANCES for d in sides]
+
+
+def _crossed(label, place, marks):
+    """What the leader line of `label` set off at `place` would cost: the
+    pixels^2 LEADER_COST for each of LEADER_SAMPLES points along it that
+    falls in a mark or a name (not counting those at the label's own
+    point); 0 where the label is near enough to have none."""
+    if np.hypot(*place) <= 1.5 or label.xycoords != "data":
+        return 0.0
+    start = label.axes.transData.transform(label.xy)
+    end = start + np.asarray(place) * LABEL_OFFSET * label.figure.dpi / 72.0
+    others = [b for b in marks if not b.contains(*start)]
+    points = start + np.linspace(0.25, 1.0, LEADER_SAMPLES)[:, None] * (end - start)
+    return LEADER_COST * sum(b.contains(x, y) for x, y in points for b in others)
 
 
 def _arrange(order, boxes, alone, tries):
