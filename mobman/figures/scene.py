@@ -302,9 +302,10 @@ def separate_labels(fig):
     point, then twice and three times as far, and takes the first
     placement inside the axes that overlaps no label placed before it, no
     mark and no obstacle's name and whose leader line (see below) crosses
-    no mark or name; where none is free, the one that overlaps least. The labels of one axes are placed one after another in every
-    order (up to :data:`MAX_PERMUTED` labels; else in the order drawn), and
-    the arrangement that overlaps least is kept, of equals the one whose
+    no mark or name; where none is free, the one that overlaps least. The
+    labels of one axes are placed one after another in every order (up to
+    :data:`MAX_PERMUTED` labels; else in the order drawn), and the
+    arrangement that overlaps least is kept, of equals the one whose
     labels are nearest their points, then the first order. A label set
     farther off than LABEL_OFFSET gets a thin line to its point. Running it
     again starts from where the labels are (and draws their lines again).
@@ -348,7 +349,7 @@ def separate_labels(fig):
         for i, (label, k) in enumerate(zip(labels, best[2])):
             _offset(label, tries[i][k])
             moved += k % (len(tries[i]) // len(_DISTANCES)) != 0
-            if np.hypot(*tries[i][k]) > 1.5:
+            if _far(tries[i][k]):
                 _leader(ax, label)
     return moved
 
@@ -365,12 +366,18 @@ def _tries(label):
     return [np.array(d) * r for r in _DISTANCES for d in sides]
 
 
+def _far(place):
+    """Whether a label set off at `place` (of :func:`_tries`) stands
+    farther than LABEL_OFFSET from its point, and so has a leader line."""
+    return np.hypot(*place) > 1.5
+
+
 def _crossed(label, place, marks):
     """What the leader line of `label` set off at `place` would cost: the
     pixels^2 LEADER_COST for each of LEADER_SAMPLES points along it that
     falls in a mark or a name (not counting those at the label's own
     point); 0 where the label is near enough to have none."""
-    if np.hypot(*place) <= 1.5 or label.xycoords != "data":
+    if not _far(place) or label.xycoords != "data":
         return 0.0
     start = label.axes.transData.transform(label.xy)
     end = start + np.asarray(place) * LABEL_OFFSET * label.figure.dpi / 72.0
