@@ -177,7 +177,7 @@ def _source(kin, kernel_name, where):
     re_ = robot.extension.r if robot.extension is not None else robot.arm.r
     lines += ["from mobman.frozen import _pinv_frozen, _extended_frozen, "
               "_adjoint_frozen, all_finite, equal",
-              "from mobman.steppers import _eig_move, crossing_log, "
+              "from mobman.steppers import _eig_move, _factor, crossing_log, "
               "crossing_trial, crossing_update",
               "from mobman.jacobian import compiled_dexterity",
               "CACHE = True",
@@ -200,7 +200,7 @@ def _key(source, fns):
     for fn in (*fns, frozen._pinv_frozen, frozen._extended_frozen,
                frozen._adjoint_frozen, frozen.all_finite, frozen.equal,
                jacobian.compiled_dexterity, steppers._eig_move,
-               steppers.crossing_log, steppers.crossing_trial,
+               steppers._factor, steppers.crossing_log, steppers.crossing_trial,
                steppers.crossing_update):
         _kernel._reached(fn, h, seen_fns, seen_modules)
     return h.hexdigest()

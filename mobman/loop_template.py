@@ -17,19 +17,20 @@ does the kernels.
 forward route to the Jacobian and the arm's own ``k``, ``k_q``, ``k_x``:
 the same operations in the same order on the same compiled functions
 (:func:`mobman.frozen._pinv_frozen` and its siblings,
-:func:`mobman.steppers._eig_move`, :func:`mobman.jacobian.
-compiled_dexterity`), with NumPy's eigenvector layout, so that a run gives
-the Python path's numbers bit for bit (``tests/test_compiled_loop.py``
-compares every history). The step that crosses tol is cut back to the
-crossing by :func:`_crossing`, the search of
-:func:`mobman.steppers.search_crossing` on its own compiled steps
-(``crossing_log``, ``crossing_trial``, ``crossing_update``). It leaves
-everything that is not the common case to the Python path: it returns, with the run's state, at the start of
-any step that would fail (a singular configuration, a value that is not
-finite, a step below the floor, the evaluation budget spent, a trial point
-equal to a point the Python flow keeps) and, after the step that crosses
-tol, when the crossing search meets any of these (the Python path then
-searches again from the step's end).
+:func:`mobman.steppers._eig_move` and the step controller's
+``steppers._factor``, :func:`mobman.jacobian.compiled_dexterity`), with
+NumPy's eigenvector layout, so that a run gives the Python path's numbers
+bit for bit (``tests/test_compiled_loop.py`` compares every history). The
+step that crosses tol is cut back to the crossing by :func:`_crossing`,
+the search of :func:`mobman.steppers.search_crossing` on its own compiled
+steps (``crossing_log``, ``crossing_trial``, ``crossing_update``). It
+leaves everything that is not the common case to the Python path: it
+returns, with the run's state, at the start of any step that would fail
+(a singular configuration, a value that is not finite, a step below the
+floor, the evaluation budget spent, a trial point equal to a point the
+Python flow keeps) and, after the step that crosses tol, when the
+crossing search meets any of these (the Python path then searches again
+from the step's end).
 """
 
 import math
@@ -60,14 +61,6 @@ def _evaluate(c, q0, lam, phi, hs, p, ap, with_J, nu):
         _k_x(qT, x, ap, J[:, nu:])
         J[:, :nu] = C @ S
     return traj, S, J, y
-
-
-@numba.njit(cache=CACHE)
-def _factor(ratio, most, target, least):
-    """:func:`mobman.steppers._factor`."""
-    if ratio <= 0.0:
-        return most
-    return min(most, max(least, math.sqrt(target / ratio)))
 
 
 @numba.njit(cache=CACHE)

@@ -458,10 +458,12 @@ class Exponential(Stepper):
             if dev <= tol:
                 break
             self.h = h * (EXP_SHRINK if self.controller == "doubling" else
-                          _factor(self._ratio, EXP_SHRINK))
+                          _factor(self._ratio, EXP_SHRINK,
+                                  EXP_TARGET, EXP_MIN_FACTOR))
         if h == self.h:   # a full step (not cut short by theta_max)
             self.h = h * (EXP_GROW if self.controller == "doubling" else
-                          _factor(self._ratio, EXP_MAX_FACTOR))
+                          _factor(self._ratio, EXP_MAX_FACTOR,
+                                  EXP_TARGET, EXP_MIN_FACTOR))
         self.theta_old, self.step_h = self.theta, h
         self.point = trial if trial is not None else flow.at(p_new)
         self.theta, self.p = self.theta + h, self.point.p
@@ -473,12 +475,15 @@ class Exponential(Stepper):
         return self.theta_old + s, self._move(s)[0]
 
 
-def _factor(ratio, most):
-    """h_new / h for a deviation growing like h^2: sqrt(EXP_TARGET / ratio),
-    within [EXP_MIN_FACTOR, most]."""
+@guarded_cache
+@numba.njit(cache=True)
+def _factor(ratio, most, target, least):
+    """h_new / h for a deviation growing like h^2: sqrt(target / ratio),
+    within [least, most] (the stepper's EXP_TARGET and EXP_MIN_FACTOR;
+    compiled, so that the compiled plan loop calls this very function)."""
     if ratio <= 0.0:
         return most
-    return min(most, max(EXP_MIN_FACTOR, math.sqrt(EXP_TARGET / ratio)))
+    return min(most, max(least, math.sqrt(target / ratio)))
 
 
 @guarded_cache

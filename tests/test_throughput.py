@@ -177,7 +177,9 @@ def test_controller_option_is_checked():
 
 def test_controller_factor_follows_the_h2_growth():
     from mobman import steppers
-    f = steppers._factor
+    def f(ratio, most):                           # the stepper's bounds
+        return steppers._factor(ratio, most, steppers.EXP_TARGET,
+                                steppers.EXP_MIN_FACTOR)
     assert f(0.0, 4.0) == 4.0                     # no deviation: the most
     ratio = 0.2                                   # inside the bounds
     h = f(ratio, 4.0)
