@@ -11,6 +11,8 @@ aborted (and host names resolving nowhere).  For each page it checks that
 - MathJax typeset every math span (each ``.math`` element holds a
   ``mjx-container``), and no raw ``\\(``, ``\\[`` or ``$$`` is left in the text a
   reader sees (code blocks excepted);
+- every display equation fits its box at the check's 1280 px width (the theme
+  centres a wider one and cuts off both sides, its left part out of reach);
 - every ``<img>`` loaded (``naturalWidth > 0``);
 - the console shows no error and no script raised;
 - the page's download menu leads to the "Rerun this book" page;
@@ -60,7 +62,7 @@ JOBS = 2
 # Run in the page after load: wait for MathJax, then report what a reader sees.
 INSPECT = """async () => {
   const out = {mathjax: typeof window.MathJax !== "undefined", math: 0, untypeset: [],
-               raw: [], images: 0, broken: [], rerun: true};
+               clipped: [], raw: [], images: 0, broken: [], rerun: true};
   const menu = document.querySelector(".dropdown-download-buttons");
   if (menu) out.rerun = !!menu.querySelector('a[href$="book/rerun.html"]');
   if (out.mathjax && MathJax.startup && MathJax.startup.promise) {
@@ -70,6 +72,16 @@ INSPECT = """async () => {
   out.math = spans.length;
   spans.forEach(el => {
     if (!el.querySelector("mjx-container")) out.untypeset.push(el.textContent.slice(0, 80));
+  });
+  // a display equation wider than the column: the theme centres it and clips
+  // both sides, so its left part cannot even be scrolled to
+  document.querySelectorAll(".math mjx-container[display='true']").forEach(c => {
+    const m = c.querySelector("mjx-math"), box = c.closest(".math");
+    if (!m) return;
+    const a = box.getBoundingClientRect(), b = m.getBoundingClientRect();
+    const over = Math.round(Math.max(a.left - b.left, 0) + Math.max(b.right - a.right, 0));
+    const text = (c.querySelector("mjx-assistive-mml") || c).textContent.trim();
+    if (over > 1) out.clipped.push([box.id || `"${text.slice(0, 40)}"`, over, Math.round(a.width)]);
   });
   const walker = document.createTreeWalker(document.body, NodeFilter.SHOW_TEXT, {
     acceptNode: n => n.parentElement.closest("pre, code, script, style, textarea, mjx-container, .highlight")
@@ -249,6 +261,9 @@ def main(argv=None) -> int:
             problems.append(f"{rel}: {f['math']} math spans but MathJax did not load")
         problems += [f"{rel}: request left the machine: {u}" for u in f["requests"]]
         problems += [f"{rel}: math not typeset: {t!r}" for t in f["untypeset"]]
+        problems += [f"{rel}: equation {eq} is {over} px wider than its {width} px box "
+                     "(cut off at the sides): break it into lines"
+                     for eq, over, width in f["clipped"]]
         problems += [f"{rel}: raw TeX in the text: {t!r}" for t in f["raw"]]
         problems += [f"{rel}: image did not load: {s}" for s in f["broken"]]
         problems += [f"{rel}: console error: {m}" for m in f["console"]]

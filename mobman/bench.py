@@ -41,7 +41,8 @@ __all__ = ["jacobian_benchmark", "plan_benchmark", "runs_benchmark",
            "harmonics_scaling", "grid_scaling", "worker_scaling",
            "arm_benchmark", "arm_lines", "random_starts", "controller_changes",
            "PLAN_GRID", "SCALING_GRIDS", "RANDOM_STARTS", "RANDOM_SEED",
-           "RANDOM_HEADINGS"]
+           "RANDOM_HEADINGS", "route_lines", "target_lines", "TARGETS",
+           "PAPER_HARMONICS"]
 
 #: Configurations at which the Jacobians are timed and compared.
 BENCH_POINTS = 8
@@ -375,7 +376,7 @@ def plan_benchmark(grid=None, rounds=3, problem=None, random=RANDOM_STARTS,
     The unit is one :func:`reference_jacobian` (a plain compiled RK4 of
     the state and its sensitivities, preallocated arrays, called
     directly) at a new configuration, timed side by side with the plans,
-    in CPU time: :data:`UNIT_CALLS` calls of each unit (``_units``)
+    in CPU time: ``UNIT_CALLS`` calls of each unit (``_units``)
     after every plan, averaged over each algorithm's chunk of plans, so
     that a busy machine, or one whose speed drifts within a chunk, slows
     both alike; the cost is the median over `rounds`. The kernel's share is the time of the bare kernel calls
@@ -457,7 +458,7 @@ def _plan_cost(method, starts, problems, rounds, kin, points, reference,
     ratios, share, in_loop, seconds, res = [], [], [], [], []
     for _ in range(rounds):
         for alg in paper.ALGORITHMS:     # one chunk: plan, units, plan, ...
-            chunk, t, units = [], 0.0, None
+            chunk, t, measured = [], 0.0, []
             with _time_in_loop() as spent:
                 for i, pr in enumerate(problems):
                     t0 = time.process_time()
@@ -465,11 +466,10 @@ def _plan_cost(method, starts, problems, rounds, kin, points, reference,
                     t += time.process_time() - t0
                     # the units after every plan, so that a machine whose
                     # speed drifts within a chunk slows both alike
-                    u = _units(reference, kin, points, UNIT_CALLS,
-                               UNIT_CALLS * i)
-                    units = u if units is None else \
-                        {k: units[k] + u[k] for k in u}
-            units = {k: v / len(chunk) for k, v in units.items()}
+                    measured.append(_units(reference, kin, points, UNIT_CALLS,
+                                           UNIT_CALLS * i))
+            units = {k: float(np.mean([u[k] for u in measured]))
+                     for k in measured[0]}
             in_loop.append(spent[0] / t)
             t /= len(chunk)
             njev = np.mean([r.njev for r in chunk])
@@ -607,6 +607,8 @@ def report(repeat=5, number=2000, with_atlas=True):
                      f"{row['jacobians']:6.1f} J_rk4 {row['njev']:6.1f} "
                      f"{row['nfev']:6.1f} {100 * row['kernel_share']:10.0f} % "
                      f"{100 * row['loop_share']:5.0f} %" + ratio)
+    routes = jacobian_routes(harmonics=(PAPER_HARMONICS,), dense=False)
+    lines += ["", *route_lines(routes)]
     lines += ["", *arm_lines(arm_benchmark())]
     seconds, table = runs_benchmark()
     ok = int(table.converged.sum())
@@ -622,7 +624,56 @@ def report(repeat=5, number=2000, with_atlas=True):
             f"atlas {ATLAS_GRID} x {ATLAS_GRID} x 3 algorithms ({len(table)} runs, "
             f"exponential stepper, {os.cpu_count()} processes): {seconds:.1f} s; "
             "converged " + ", ".join(f"{a} {100 * c:.1f} %" for a, c in counts.items()))
+    lines += ["", *target_lines(plans, routes)]
     return "\n".join(lines)
+
+
+#: Harmonics of the route line of :func:`report`: the paper's size (13
+#: coordinates on the car with the RTR arm).
+PAPER_HARMONICS = 2
+#: The speed targets that :func:`report` measures, with the bound each must
+#: meet: one plan's cost on the bench grid in J_rk4, the random starts' cost
+#: over the grid's, and ``kin.jacobian`` on the adjoint route over the forward
+#: route at the paper's size.
+TARGETS = {"plan": 15.0, "random": 1.2, "adjoint": 0.6}
+
+
+def route_lines(routes):
+    """The output block of :func:`jacobian_routes` at one size, as lines."""
+    row = routes.iloc[0]
+    return ["Jacobian by the two routes at the paper's size "
+            f"({int(row.harmonics)} harmonics, {int(row.coordinates)} "
+            "coordinates; kin.jacobian with route='forward' and 'adjoint', "
+            "medians of interleaved rounds)",
+            f"forward route (sensitivities (5))  {row.kin_jacobian_us:8.1f} µs",
+            f"adjoint route (backward sweep)     {row.kin_adjoint_us:8.1f} µs "
+            f"({row.kin_adjoint_over_kin_jacobian:.2f}x; largest relative "
+            f"deviation {row.deviation:.1e})"]
+
+
+def target_lines(plans, routes):
+    """The measured values of :data:`TARGETS` side by side with their
+    bounds, each marked met or not met, as lines: `plans` are the rows of
+    :func:`plan_benchmark` (the compiled exponential plans on the grid and
+    on the random starts), `routes` a :func:`jacobian_routes` table whose
+    first row is the paper's size."""
+    def row(starts):
+        return next(r for r in plans if r["method"] == "exponential"
+                    and r["starts"] == starts and r.get("loop") == "compiled")
+    grid, rand = row("grid"), row("random")
+    measured = {"plan": grid["jacobians"],
+                "random": rand["jacobians"] / grid["jacobians"],
+                "adjoint": float(routes.kin_adjoint_over_kin_jacobian.iloc[0])}
+    labels = {"plan": ("one plan on the bench grid", " J_rk4"),
+              "random": ("random starts over the grid", "x"),
+              "adjoint": ("adjoint route over the forward one", "x")}
+    lines = ["speed targets (measured above)"]
+    for name, bound in TARGETS.items():
+        label, unit = labels[name]
+        value = measured[name]
+        lines.append(f"{label:36s} {value:6.2f}{unit}, target <= {bound:g}{unit}: "
+                     + ("met" if value <= bound else "not met"))
+    return lines
 
 
 # --- the cost curve: python -m mobman bench --scaling -----------------------

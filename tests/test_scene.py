@@ -622,7 +622,7 @@ def test_a_label_with_no_free_place_nearby_goes_farther_with_a_leader():
     # a mark of half-size 26 pt covers every place at 16 pt; at 32 pt the
     # label's own side is free
     fig, ax, label = _one_label(52.0)
-    separate_labels(fig)
+    assert separate_labels(fig) == 0     # its own side, farther: not moved
     fig.draw_without_rendering()
     assert np.allclose(label.xyann, (2 * LABEL_OFFSET, 0.0))
     assert not label.get_window_extent().overlaps(ax.lines[0].get_window_extent())

@@ -161,6 +161,48 @@ def test_plan_benchmark_rows():
     assert (python["njev"], python["nfev"]) == (grid["njev"], grid["nfev"])
 
 
+def test_target_lines_compare_the_compiled_rows_with_their_bounds():
+    """The targets block reads the compiled exponential rows (not the Python
+    path's, listed first here) and the routes' ratio; a value equal to its
+    bound meets it, one just above does not."""
+    import pandas as pd
+    bound = bench.TARGETS
+
+    def lines(plan, random, adjoint):
+        plans = [{"method": "exponential", "starts": "grid", "loop": "python",
+                  "jacobians": 1.0},                    # never read
+                 {"method": "exp/doubling", "starts": "grid",
+                  "loop": "compiled", "jacobians": 1.0},
+                 {"method": "exponential", "starts": "grid", "loop": "compiled",
+                  "jacobians": plan},
+                 {"method": "exponential", "starts": "random",
+                  "loop": "compiled", "jacobians": plan * random}]
+        routes = pd.DataFrame({"kin_adjoint_over_kin_jacobian": [adjoint]})
+        out = bench.target_lines(plans, routes)
+        assert out[0].startswith("speed targets") and len(out) == 4
+        return [line.rsplit(": ", 1)[1] for line in out[1:]]
+
+    at = lines(bound["plan"], bound["random"], bound["adjoint"])
+    assert at == ["met", "met", "met"]
+    above = lines(bound["plan"] * 1.001, bound["random"] * 1.001,
+                  bound["adjoint"] * 1.001)
+    assert above == ["not met", "not met", "not met"]
+    assert lines(20.0, 1.0, 0.5) == ["not met", "met", "met"]
+    assert "20.00 J_rk4, target <= 15 J_rk4" in bench.target_lines(
+        [{"method": "exponential", "starts": s, "loop": "compiled",
+          "jacobians": 20.0} for s in ("grid", "random")],
+        pd.DataFrame({"kin_adjoint_over_kin_jacobian": [0.5]}))[1]
+
+
+def test_route_lines_name_the_size_and_the_ratio():
+    routes = bench.jacobian_routes(harmonics=(bench.PAPER_HARMONICS,),
+                                   dense=False, repeat=2, number=2, points=2)
+    out = bench.route_lines(routes)
+    assert "13 coordinates" in out[0] and len(out) == 3
+    ratio = routes.kin_adjoint_over_kin_jacobian.iloc[0]
+    assert f"({ratio:.2f}x;" in out[2] and routes.deviation.iloc[0] < 1e-12
+
+
 def test_random_starts_are_seeded_and_in_range():
     starts = bench.random_starts(40)
     assert starts == bench.random_starts(40) != bench.random_starts(40, 1)

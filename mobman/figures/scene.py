@@ -304,7 +304,7 @@ def separate_labels(fig):
     mark and no obstacle's name and whose leader line (see below) crosses
     no mark or name; where none is free, the one that overlaps least. The
     labels of one axes are placed one after another in every order (up to
-    :data:`MAX_PERMUTED` labels; else in the order drawn), and the
+    ``MAX_PERMUTED`` labels; else in the order drawn), and the
     arrangement that overlaps least is kept, of equals the one whose
     labels are nearest their points, then the first order. A label set
     farther off than LABEL_OFFSET gets a thin line to its point. Running it
@@ -348,7 +348,7 @@ def separate_labels(fig):
                    key=lambda a: a[:2])
         for i, (label, k) in enumerate(zip(labels, best[2])):
             _offset(label, tries[i][k])
-            moved += k % (len(tries[i]) // len(_DISTANCES)) != 0
+            moved += not _same_direction(tries[i][k], tries[i][0])
             if _far(tries[i][k]):
                 _leader(ax, label)
     return moved
@@ -364,6 +364,12 @@ def _tries(label):
                              for fx, fy in _PLACES))
     sides = [*own, *(d for d in _SIDES if d not in own), *_DIAGONALS]
     return [np.array(d) * r for r in _DISTANCES for d in sides]
+
+
+def _same_direction(place, other):
+    """Whether two tries of :func:`_tries` point the same way (at any
+    distance); a label's first try is its own side."""
+    return bool(np.allclose(place / np.hypot(*place), other / np.hypot(*other)))
 
 
 def _far(place):
