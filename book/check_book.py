@@ -78,10 +78,14 @@ INSPECT = """async () => {
   document.querySelectorAll(".math mjx-container[display='true']").forEach(c => {
     const m = c.querySelector("mjx-math"), box = c.closest(".math");
     if (!m) return;
+    // the room left of a Sphinx equation number, which shares the box's row
+    const no = box.querySelector(":scope > .eqno");
     const a = box.getBoundingClientRect(), b = m.getBoundingClientRect();
-    const over = Math.round(Math.max(a.left - b.left, 0) + Math.max(b.right - a.right, 0));
+    const right = no ? Math.min(a.right, no.getBoundingClientRect().left) : a.right;
+    const over = Math.round(Math.max(a.left - b.left, 0) + Math.max(b.right - right, 0));
     const text = (c.querySelector("mjx-assistive-mml") || c).textContent.trim();
-    if (over > 1) out.clipped.push([box.id || `"${text.slice(0, 40)}"`, over, Math.round(a.width)]);
+    if (over > 1) out.clipped.push([box.id || `"${text.slice(0, 40)}"`, over,
+                                    Math.round(right - a.left)]);
   });
   const walker = document.createTreeWalker(document.body, NodeFilter.SHOW_TEXT, {
     acceptNode: n => n.parentElement.closest("pre, code, script, style, textarea, mjx-container, .highlight")

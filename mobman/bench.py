@@ -609,7 +609,8 @@ def report(repeat=5, number=2000, with_atlas=True):
                      f"{100 * row['loop_share']:5.0f} %" + ratio)
     routes = jacobian_routes(harmonics=(PAPER_HARMONICS,), dense=False)
     lines += ["", *route_lines(routes)]
-    lines += ["", *arm_lines(arm_benchmark())]
+    arms = arm_benchmark()
+    lines += ["", *arm_lines(arms)]
     seconds, table = runs_benchmark()
     ok = int(table.converged.sum())
     lines += ["", f"nine paper runs (paper.run_all): {seconds:.2f} s, "
@@ -624,18 +625,19 @@ def report(repeat=5, number=2000, with_atlas=True):
             f"atlas {ATLAS_GRID} x {ATLAS_GRID} x 3 algorithms ({len(table)} runs, "
             f"exponential stepper, {os.cpu_count()} processes): {seconds:.1f} s; "
             "converged " + ", ".join(f"{a} {100 * c:.1f} %" for a, c in counts.items()))
-    lines += ["", *target_lines(plans, routes)]
+    lines += ["", *target_lines(plans, routes, arms)]
     return "\n".join(lines)
 
 
 #: Harmonics of the route line of :func:`report`: the paper's size (13
 #: coordinates on the car with the RTR arm).
 PAPER_HARMONICS = 2
-#: The speed targets that :func:`report` measures, with the bound each must
-#: meet: one plan's cost on the bench grid in J_rk4, the random starts' cost
-#: over the grid's, and ``kin.jacobian`` on the adjoint route over the forward
-#: route at the paper's size.
-TARGETS = {"plan": 15.0, "random": 1.2, "adjoint": 0.6}
+#: The targets that :func:`report` measures, with the bound each must meet:
+#: one plan's cost on the bench grid in J_rk4, the random starts' cost over
+#: the grid's, ``kin.jacobian`` on the adjoint route over the forward route
+#: at the paper's size, and the Panda's evaluation at T as a share of one
+#: car + Panda Jacobian.
+TARGETS = {"plan": 15.0, "random": 1.2, "adjoint": 0.6, "arm": 0.10}
 
 
 def route_lines(routes):
@@ -651,28 +653,48 @@ def route_lines(routes):
             f"deviation {row.deviation:.1e})"]
 
 
-def target_lines(plans, routes):
+def target_lines(plans, routes, arms=None):
     """The measured values of :data:`TARGETS` side by side with their
-    bounds, each marked met or not met, as lines: `plans` are the rows of
-    :func:`plan_benchmark` (the compiled exponential plans on the grid and
-    on the random starts), `routes` a :func:`jacobian_routes` table whose
-    first row is the paper's size."""
+    bounds, each marked met or not met, as lines.
+
+    `plans` are the rows of :func:`plan_benchmark`: the plan targets read
+    the compiled exponential plans on the grid and on the random starts (a
+    target whose rows are missing, as with the compiled loop turned off, is
+    "not measured"); `routes` is a :func:`jacobian_routes` table whose first
+    row is the paper's size; `arms` the result of :func:`arm_benchmark`
+    (None: that target not measured). A value is compared unrounded, and
+    printed with at least the digits of the line above that shows it.
+    """
     def row(starts):
-        return next(r for r in plans if r["method"] == "exponential"
-                    and r["starts"] == starts and r.get("loop") == "compiled")
+        return next((r for r in plans if r["method"] == "exponential"
+                     and r["starts"] == starts and r.get("loop") == "compiled"),
+                    None)
     grid, rand = row("grid"), row("random")
-    measured = {"plan": grid["jacobians"],
-                "random": rand["jacobians"] / grid["jacobians"],
-                "adjoint": float(routes.kin_adjoint_over_kin_jacobian.iloc[0])}
-    labels = {"plan": ("one plan on the bench grid", " J_rk4"),
-              "random": ("random starts over the grid", "x"),
-              "adjoint": ("adjoint route over the forward one", "x")}
+    measured = {
+        "plan": None if grid is None else grid["jacobians"],
+        "random": (None if grid is None or rand is None
+                   else rand["jacobians"] / grid["jacobians"]),
+        "adjoint": float(routes.kin_adjoint_over_kin_jacobian.iloc[0]),
+        "arm": None if arms is None else arms["arm_share"]}
+    shown = {"plan": ("one plan on the bench grid", "{:.2f} J_rk4".format,
+                      "{:g} J_rk4".format),
+             "random": ("random starts over the grid", "{:.2f}x".format,
+                        "{:g}x".format),
+             "adjoint": ("adjoint route over the forward one", "{:.2f}x".format,
+                         "{:g}x".format),
+             "arm": ("Panda's evaluation in its Jacobian",
+                     lambda v: f"{100 * v:.1f} %", lambda v: f"{100 * v:g} %")}
     lines = ["speed targets (measured above)"]
     for name, bound in TARGETS.items():
-        label, unit = labels[name]
+        label, show, show_bound = shown[name]
         value = measured[name]
-        lines.append(f"{label:36s} {value:6.2f}{unit}, target <= {bound:g}{unit}: "
-                     + ("met" if value <= bound else "not met"))
+        if value is None:
+            why = " (the compiled loop is off)" if name in ("plan", "random") else ""
+            verdict, value = "not measured" + why, "-"
+        else:
+            verdict, value = "met" if value <= bound else "not met", show(value)
+        lines.append(f"{label:36s} {value:>11s}, target <= {show_bound(bound)}: "
+                     f"{verdict}")
     return lines
 
 

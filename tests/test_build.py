@@ -496,13 +496,21 @@ def test_check_book_reports_each_page_s_problems_with_two_browsers(tmp_path, cap
           '<mjx-container display="true" style="display: block">'
           '<mjx-math style="display: block; width: {1}px; margin-left: {2}px">'
           'x</mjx-math></mjx-container></div>')
+    # and one numbered by Sphinx, whose number takes the right of its row:
+    # it fits the box, not the room left of the number
+    numbered = ('<div class="math" id="eq-3" style="width: 600px; display: flex">'
+                '<mjx-container display="true" style="display: block; width: 500px">'
+                '<mjx-math style="display: block; width: 560px">x</mjx-math>'
+                '</mjx-container><span class="eqno" style="width: 100px">(3)</span></div>')
     (tmp_path / "wide.html").write_text(
         f'<html><body style="margin: 0 400px">{menu}{eq.format(1, 500, 50)}'
-        f'{eq.format(2, 900, -150)}</body></html>')
+        f'{eq.format(2, 900, -150)}{numbered}</body></html>')
     assert check_book.main([str(tmp_path), "--jobs", "2"]) == 1
     err = capsys.readouterr().err.splitlines()
     assert [line.strip() for line in err if "px wider" in line] == [
         "wide.html: equation eq-2 is 300 px wider than its 600 px box (cut off at the "
+        "sides): break it into lines",
+        "wide.html: equation eq-3 is 60 px wider than its 500 px box (cut off at the "
         "sides): break it into lines"]
     assert any(line.strip().startswith("broken.html: image did not load: missing.png") for line in err)
     assert any("broken.html: request left the machine: https://cdn.example.org/x.js" in line

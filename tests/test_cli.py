@@ -137,10 +137,10 @@ def test_bench_prints_three_methods_and_runs():
     assert "forward differences" in res.stdout and "nine paper runs" in res.stdout
     assert "adjoint route (backward sweep)" in res.stdout
     targets = res.stdout.split("speed targets (measured above)\n")[1].splitlines()
-    assert [t.split("  ")[0] for t in targets[:3]] == [
+    assert [t.split("  ")[0] for t in targets[:4]] == [
         "one plan on the bench grid", "random starts over the grid",
-        "adjoint route over the forward one"]
-    assert all(t.endswith((": met", ": not met")) for t in targets[:3])
+        "adjoint route over the forward one", "Panda's evaluation in its Jacobian"]
+    assert all(t.endswith((": met", ": not met")) for t in targets[:4])
     for method in ("exponential", "RK45"):     # plan cost in J_rk4, share
         line = next(x for x in res.stdout.splitlines() if x.startswith(method))
         assert "J_rk4" in line and "%" in line

@@ -163,35 +163,43 @@ def test_plan_benchmark_rows():
 
 def test_target_lines_compare_the_compiled_rows_with_their_bounds():
     """The targets block reads the compiled exponential rows (not the Python
-    path's, listed first here) and the routes' ratio; a value equal to its
-    bound meets it, one just above does not."""
+    path's, listed first here), the routes' ratio and the arm's share; a
+    value equal to its bound meets it, one just above does not, and a
+    target with nothing measured says so."""
     import pandas as pd
     bound = bench.TARGETS
 
-    def lines(plan, random, adjoint):
-        plans = [{"method": "exponential", "starts": "grid", "loop": "python",
-                  "jacobians": 1.0},                    # never read
-                 {"method": "exp/doubling", "starts": "grid",
-                  "loop": "compiled", "jacobians": 1.0},
-                 {"method": "exponential", "starts": "grid", "loop": "compiled",
-                  "jacobians": plan},
-                 {"method": "exponential", "starts": "random",
-                  "loop": "compiled", "jacobians": plan * random}]
+    def plans(plan, random, loop="compiled"):
+        return [{"method": "exponential", "starts": "grid", "loop": "python",
+                 "jacobians": 1.0},                     # never read
+                {"method": "exp/doubling", "starts": "grid",
+                 "loop": "compiled", "jacobians": 1.0},
+                {"method": "exponential", "starts": "grid", "loop": loop,
+                 "jacobians": plan},
+                {"method": "exponential", "starts": "random", "loop": loop,
+                 "jacobians": plan * random}]
+
+    def verdicts(plan, random, adjoint, arm, loop="compiled"):
         routes = pd.DataFrame({"kin_adjoint_over_kin_jacobian": [adjoint]})
-        out = bench.target_lines(plans, routes)
-        assert out[0].startswith("speed targets") and len(out) == 4
+        out = bench.target_lines(plans(plan, random, loop), routes,
+                                 None if arm is None else {"arm_share": arm})
+        assert out[0].startswith("speed targets") and len(out) == 5
         return [line.rsplit(": ", 1)[1] for line in out[1:]]
 
-    at = lines(bound["plan"], bound["random"], bound["adjoint"])
-    assert at == ["met", "met", "met"]
-    above = lines(bound["plan"] * 1.001, bound["random"] * 1.001,
-                  bound["adjoint"] * 1.001)
-    assert above == ["not met", "not met", "not met"]
-    assert lines(20.0, 1.0, 0.5) == ["not met", "met", "met"]
-    assert "20.00 J_rk4, target <= 15 J_rk4" in bench.target_lines(
-        [{"method": "exponential", "starts": s, "loop": "compiled",
-          "jacobians": 20.0} for s in ("grid", "random")],
-        pd.DataFrame({"kin_adjoint_over_kin_jacobian": [0.5]}))[1]
+    at = verdicts(bound["plan"], bound["random"], bound["adjoint"], bound["arm"])
+    assert at == ["met"] * 4
+    above = verdicts(bound["plan"] * 1.001, bound["random"] * 1.001,
+                     bound["adjoint"] * 1.001, bound["arm"] * 1.001)
+    assert above == ["not met"] * 4
+    assert verdicts(20.0, 1.0, 0.5, 0.05) == ["not met", "met", "met", "met"]
+    off = verdicts(20.0, 1.0, 0.5, None, loop="python")
+    assert off == ["not measured (the compiled loop is off)"] * 2 + [
+        "met", "not measured"]
+    lines = bench.target_lines(plans(15.04, 1.0),
+                               pd.DataFrame({"kin_adjoint_over_kin_jacobian": [0.5]}),
+                               {"arm_share": 0.067})
+    assert "15.04 J_rk4, target <= 15 J_rk4: not met" in lines[1]
+    assert "6.7 %, target <= 10 %: met" in lines[4]
 
 
 def test_route_lines_name_the_size_and_the_ratio():
