@@ -253,15 +253,21 @@ def _label(ax, scene, group):
     nc = len(scene.circles)
     centre = (np.array(scene.circles[c.obstacle][:2]) if c.obstacle < nc
               else np.mean(scene.polygons[c.obstacle - nc], axis=0))
-    away = c.xy - centre
-    norm = np.hypot(*away)
-    away = away / norm if norm > 1e-9 else np.array([0.0, -1.0])
+    away = _direction(c.xy - centre)
     label = ax.annotate(f"clearance {', '.join(values)}\n({c.name})", c.xy,
                         xytext=(0.0, 0.0), textcoords="offset points",
                         fontsize="x-small",
                         color=colour, zorder=Z_MARK + 1, gid=LABEL_GID,
                         bbox=dict(fc="white", ec="none", alpha=0.75, pad=1))
     _offset(label, away)
+
+
+def _direction(away):
+    """`away` as a unit vector; straight down where it is (nearly) zero, as
+    for a closest approach at its obstacle's centre."""
+    away = np.asarray(away, dtype=float)
+    norm = np.hypot(*away)
+    return away / norm if norm > 1e-9 else np.array([0.0, -1.0])
 
 
 def _offset(label, away):
@@ -357,9 +363,7 @@ def separate_labels(fig):
 def _tries(label):
     """The placements :func:`separate_labels` tries for `label`, in order
     (vectors of offsets in units of LABEL_OFFSET)."""
-    away = np.array(label.xyann, dtype=float)
-    norm = np.hypot(*away)
-    away = away / norm if norm > 1e-9 else np.array([0.0, -1.0])   # as _label
+    away = _direction(label.xyann)
     own = list(dict.fromkeys((float(away[0] * fx), float(away[1] * fy))
                              for fx, fy in _PLACES))
     sides = [*own, *(d for d in _SIDES if d not in own), *_DIAGONALS]
